@@ -1,0 +1,1 @@
+"""Laelaps II: parameters, leg kinematics, and (in robot.sim) the PyBullet model."""
