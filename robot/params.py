@@ -34,8 +34,8 @@ HIP_Y_HALF_SPACING = 0.20
 # --- Leg geometry -----------------------------------------------------------------------
 L1 = 0.25   # femur (hip to knee), m [xacro; the authors' IK in toe4_ellipse_publisher.cpp]
 L2 = 0.35   # effective knee-to-toe length used by the authors' IK, m [same]
-CRANK = 0.05          # parallelogram crank length, m [xacro]
-ROD_LENGTH = L1       # parallelogram rod = femur length, m [xacro]
+# The parallelogram (rod = femur length, 0.05 m cranks [xacro]) makes the knee-motor angle
+# equal to the tibia's absolute angle: robot/kinematics.py, no length of its own needed.
 
 # --- Leg part masses, kg [xacro] ---------------------------------------------------------
 TRANSMISSION_ARM_MASS = 0.244
@@ -76,5 +76,5 @@ PID_D = 10.0
 FRICTION = 1.2               # ground and foot Coulomb friction coefficient
 CONTACT_STIFFNESS = 3e5      # N/m
 CONTACT_DAMPING = 1e3        # N s/m
-PHYSICS_DT = 0.001           # s, 1 kHz [world]
+PHYSICS_DT = 0.001           # s, 1 kHz [world]; the simulation's default is robot.sim.DEFAULT_PHYSICS_DT
 GRAVITY = 9.81               # m/s^2

@@ -1,0 +1,1 @@
+"""Laelaps II on ramps: the gait chain from ellipse centres to motor targets."""

@@ -1,0 +1,219 @@
+"""Laelaps II in PyBullet: one object owns one physics client and one robot.
+
+Each physics tick (robot.tick or robot.run):
+    motor angles θ and speeds ω   <- joint states, through the parallelogram map
+    motor torques τ_m              <- PID on (θ_target − θ), saturated, speed-limited
+    joint torques τ_j              <- τ_m through the parallelogram (virtual work)
+    spring force  F = −k s − c ṡ   on each leg's prismatic spring joint
+    step the physics
+
+PyBullet traps handled here:
+  - Every joint comes with a velocity motor that holds it still; it is switched off
+    once (force 0), or the torques below would fight it.
+  - TORQUE_CONTROL lasts one stepSimulation only: motor torques and spring forces are
+    sent every tick, so PyBullet's numSubSteps cannot be used.
+  - PyBullet's base position is the trunk's centre of mass, not the URDF link origin.
+  - No global state: every call names this object's client, so several robots (several
+    envs, a GUI and tests) live side by side in one process.
+"""
+import numpy as np
+import pybullet as p
+
+from robot import params as P
+from robot.kinematics import joint_to_motor_angles, leg_ik, motor_to_joint_angles
+from robot.motor import MotorPID
+from robot.urdf import FOOT_RADIUS, URDF_PATH
+
+JOINT_KINDS = ("hip", "knee", "spring")
+MOTOR_NAMES = tuple(f"{leg}_{kind}" for leg in P.LEG_NAMES for kind in ("hip", "knee"))
+HIP_POSITIONS = np.array([[P.HIP_X_FRONT, P.HIP_Y_HALF_SPACING],
+                          [P.HIP_X_FRONT, -P.HIP_Y_HALF_SPACING],
+                          [P.HIP_X_HIND, P.HIP_Y_HALF_SPACING],
+                          [P.HIP_X_HIND, -P.HIP_Y_HALF_SPACING]])   # (x, y) in the trunk frame
+
+
+def parallelogram_matrix():
+    """J (8 x 12) with θ_motors = J q_joints, built from robot.kinematics.
+
+    Joints leg by leg (hip, knee, spring), motors leg by leg (hip, knee). By virtual work
+    the joint torques of motor torques τ_m are Jᵀ τ_m (robot.kinematics explains both).
+    """
+    J = np.zeros((8, 12))
+    for leg in range(4):
+        for k, unit in enumerate(((1.0, 0.0), (0.0, 1.0))):       # a unit rate of hip, knee
+            J[2 * leg:2 * leg + 2, 3 * leg + k] = joint_to_motor_angles(*unit)
+    return J
+
+
+J_PARALLELOGRAM = parallelogram_matrix()
+# Spring rows of the joint vector: F = −k s − c ṡ on each spring joint, 0 elsewhere.
+SPRING_K_ROWS = np.tile([0.0, 0.0, P.SPRING_K], 4)
+SPRING_C_ROWS = np.tile([0.0, 0.0, P.SPRING_DAMPING], 4)
+# Physics step and solver iterations. The authors' Gazebo world steps at 1 ms
+# (params.PHYSICS_DT). 2.5 ms with 20 solver iterations keeps trotting speed, body height
+# and the roll/pitch spread within 5 % of the 1 ms step with PyBullet's default 50
+# iterations, at less than half the wall time; 4 ms, or 10 iterations, do not
+# (benchmarks/bench_robot.py, docs/performance.md).
+DEFAULT_PHYSICS_DT = 0.0025
+SOLVER_ITERATIONS = 20
+
+
+def add_flat_ground(client):
+    """A static infinite plane at z = 0 with the authors' ground friction; returns its id."""
+    shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
+    ground = p.createMultiBody(0, shape, physicsClientId=client)
+    p.changeDynamics(ground, -1, lateralFriction=P.FRICTION, physicsClientId=client)
+    return ground
+
+
+class Laelaps:
+    """Laelaps II in its own PyBullet client (DIRECT by default, GUI on request)."""
+
+    def __init__(self, gui: bool = False, physics_dt: float = DEFAULT_PHYSICS_DT,
+                 solver_iterations: int = SOLVER_ITERATIONS):
+        if not physics_dt > 0:
+            raise ValueError(f"physics_dt must be positive, got {physics_dt!r}")
+        self.physics_dt = physics_dt
+        self.client = p.connect(p.GUI if gui else p.DIRECT)
+        c = self.client
+        p.setGravity(0, 0, -P.GRAVITY, physicsClientId=c)
+        p.setPhysicsEngineParameter(fixedTimeStep=physics_dt, numSolverIterations=solver_iterations,
+                                    physicsClientId=c)
+        self.body = p.loadURDF(str(URDF_PATH), flags=p.URDF_USE_INERTIA_FROM_FILE,
+                               physicsClientId=c)
+        names = {p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j
+                 for j in range(p.getNumJoints(self.body, physicsClientId=c))}
+        # Joint indices leg by leg: (hip, knee, spring) for LF, RF, LH, RH.
+        self.joints = [names[f"{leg}_{kind}"] for leg in P.LEG_NAMES for kind in JOINT_KINDS]
+        self.feet = [names[f"{leg}_spring"] for leg in P.LEG_NAMES]   # a joint's child link
+        self.masses = np.array([p.getDynamicsInfo(self.body, link, physicsClientId=c)[0]
+                                for link in range(-1, len(names))])
+        p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL,
+                                    forces=[0.0] * len(self.joints), physicsClientId=c)
+        for link in range(-1, len(names)):
+            p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0,
+                             physicsClientId=c)
+        for foot in self.feet:
+            p.changeDynamics(self.body, foot, lateralFriction=P.FRICTION,
+                             contactStiffness=P.CONTACT_STIFFNESS,
+                             contactDamping=P.CONTACT_DAMPING, physicsClientId=c)
+        self.pid = MotorPID(physics_dt)
+        self.motor_targets = np.zeros(8)
+        self.motor_torques = np.zeros(8)
+        self.t = 0.0
+
+    # --- set-up ------------------------------------------------------------------------
+    def close(self):
+        if self.client is not None and p.isConnected(self.client):
+            p.disconnect(self.client)
+        self.client = None
+
+    def standing_height(self, toe_y):
+        """Trunk height above flat ground with the toes at depth toe_y (< 0), springs unloaded."""
+        return -toe_y + FOOT_RADIUS
+
+    def reset(self, toe_x=0.0, toe_y=-0.53, base_xyz=None, base_rpy=(0.0, 0.0, 0.0)):
+        """Put the robot at rest, every toe at (toe_x, toe_y) in its hip frame.
+
+        toe_x and toe_y may be floats or arrays of four (one per leg). By default the
+        trunk is placed on flat ground at the height where the feet just touch it.
+        """
+        c = self.client
+        toe_x = np.broadcast_to(np.asarray(toe_x, float), (4,))
+        toe_y = np.broadcast_to(np.asarray(toe_y, float), (4,))
+        theta = np.stack(leg_ik(toe_x, toe_y), axis=1)                 # (4, 2) motor angles
+        q_hip, q_knee = motor_to_joint_angles(theta[:, 0], theta[:, 1])
+        if base_xyz is None:
+            base_xyz = (0.0, 0.0, self.standing_height(toe_y.min()) + 1e-3)
+        orn = p.getQuaternionFromEuler(base_rpy)
+        # PyBullet places the base by its centre of mass, which lies TRUNK_COM_X ahead.
+        com = np.array(base_xyz) + np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3) @ \
+            np.array([P.TRUNK_COM_X, 0.0, 0.0])
+        p.resetBasePositionAndOrientation(self.body, com, orn, physicsClientId=c)
+        p.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+        values = np.stack([q_hip, q_knee, np.zeros(4)], axis=1).ravel()
+        for joint, value in zip(self.joints, values):
+            p.resetJointState(self.body, joint, value, 0.0, physicsClientId=c)
+        self.pid.reset()
+        self.motor_targets = theta.ravel().copy()
+        self.motor_torques = np.zeros(8)
+        self.t = 0.0
+
+    # --- one tick, many ticks --------------------------------------------------------------
+    def joint_states(self):
+        """Joint positions q and velocities q̇ (12 each, leg by leg: hip, knee, spring)."""
+        states = p.getJointStates(self.body, self.joints, physicsClientId=self.client)
+        q, dq = np.array([s[:2] for s in states]).T
+        return q, dq
+
+    def tick(self, motor_targets=None):
+        """One physics tick towards the given motor angles (8, leg by leg; default: the last)."""
+        if motor_targets is not None:
+            self.motor_targets = np.clip(motor_targets, -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT)
+        self.control()
+        p.stepSimulation(physicsClientId=self.client)
+        self.t += self.physics_dt
+
+    def control(self):
+        """Motor PID, parallelogram and springs: send this tick's joint torques."""
+        q, dq = self.joint_states()
+        theta, omega = J_PARALLELOGRAM @ q, J_PARALLELOGRAM @ dq      # motor angles and speeds
+        self.motor_torques = self.pid.torque(self.motor_targets, theta, omega)
+        # Parallelogram by virtual work (τ_joints = Jᵀ τ_motors), plus the leg springs of
+        # paper 2.2 applied explicitly: F = −k s − c ṡ.
+        forces = J_PARALLELOGRAM.T @ self.motor_torques - SPRING_K_ROWS * q - SPRING_C_ROWS * dq
+        p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL,
+                                    forces=forces.tolist(), physicsClientId=self.client)
+
+    def run(self, motor_targets):
+        """One tick per row of motor_targets, shape (n_ticks, 8)."""
+        for row in np.clip(motor_targets, -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT):
+            self.motor_targets = row
+            self.tick()
+
+    def set_toe_targets(self, toe_x, toe_y):
+        """Aim every leg's toe at (toe_x, toe_y) in its hip frame, through the IK."""
+        theta_hip, theta_knee = leg_ik(np.asarray(toe_x, float), np.asarray(toe_y, float))
+        self.motor_targets = np.clip(np.stack([theta_hip, theta_knee], axis=1).ravel(),
+                                     -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT)
+
+    # --- what the robot feels ------------------------------------------------------------------
+    def base_pose(self):
+        """Trunk position (of its URDF origin, the body centre) and quaternion (x, y, z, w)."""
+        com, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.array(com) - rot @ np.array([P.TRUNK_COM_X, 0.0, 0.0]), np.array(orn)
+
+    def rpy(self):
+        """Roll, pitch, yaw of the trunk, rad."""
+        _, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        return np.array(p.getEulerFromQuaternion(orn))
+
+    def angular_velocity(self):
+        """Trunk angular velocity in the trunk's own frame (what an IMU measures), rad/s."""
+        _, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        _, w = p.getBaseVelocity(self.body, physicsClientId=self.client)
+        rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return rot.T @ np.array(w)
+
+    def com(self):
+        """Whole-robot centre of mass in the world frame, m."""
+        base, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        links = p.getLinkStates(self.body, range(len(self.masses) - 1), physicsClientId=self.client)
+        positions = np.array([base] + [link[0] for link in links])
+        return self.masses @ positions / self.masses.sum()
+
+    def motor_angles(self):
+        """Motor angles θ (8, leg by leg: hip, knee), rad."""
+        return J_PARALLELOGRAM @ self.joint_states()[0]
+
+    def spring_compression(self):
+        """Compression s of each leg's spring (4), m."""
+        return self.joint_states()[0][2::3]
+
+    def foot_contacts(self, other=-1):
+        """True for each foot touching another body (any, or the given one)."""
+        kwargs = {} if other < 0 else {"bodyB": other}
+        touching = {pt[3] for pt in p.getContactPoints(bodyA=self.body, physicsClientId=self.client,
+                                                       **kwargs)}
+        return np.array([foot in touching for foot in self.feet])

@@ -1,0 +1,125 @@
+"""Writes the Laelaps II URDF from robot/params.py: primitive shapes, published masses.
+
+No CAD meshes are public, so every link is a box or a sphere that carries the mass,
+centre of mass and inertia of the part it stands for. The committed file
+robot/laelaps2.urdf is the output of this module; tests/test_urdf.py checks that the two
+agree. After changing a parameter, regenerate it from the repository root with:
+
+    python -m robot.urdf
+
+Links and joints of one leg (sagittal plane only: Laelaps II has no hip abduction):
+
+    trunk --{leg}_hip (revolute)--> {leg}_femur --{leg}_knee (revolute)--> {leg}_tibia
+          --{leg}_spring (prismatic, along the tibia)--> {leg}_foot (sphere: the toe)
+
+Both revolute joints turn about -y, so a positive angle swings the link forward, as in
+robot/kinematics.py. The spring joint's position s is its compression: s = 0 is the
+unloaded leg (rest on its limit, no preload), s > 0 moves the foot towards the knee.
+
+Simplifications (see docs/errata.md): the parallelogram's transmission arm and rod are
+lumped into the femur link, because an open chain stands in for the closed one; the
+lateral and axial moments of inertia of the thin links, which the sagittal motion never
+excites, are given small assumed values; only the feet and the trunk have collision
+shapes.
+"""
+from pathlib import Path
+
+from robot import params as P
+
+URDF_PATH = Path(__file__).with_name("laelaps2.urdf")
+
+# Sizes of the visual boxes of the legs and the toe sphere [assumed: no CAD available].
+LINK_WIDTH = 0.03
+FOOT_RADIUS = 0.025
+# Moment of inertia about a thin link's long axis and lateral axis [assumed, small].
+THIN_LINK_I = 1e-4
+
+FEMUR_LINK_MASS = P.FEMUR_MASS + P.TRANSMISSION_ARM_MASS + P.ROD_MASS
+FOOT_LINK_MASS = P.FOOT_MASS + P.SPRING_PARTS_MASS
+
+HIPS = {
+    "LF": (P.HIP_X_FRONT, P.HIP_Y_HALF_SPACING),
+    "RF": (P.HIP_X_FRONT, -P.HIP_Y_HALF_SPACING),
+    "LH": (P.HIP_X_HIND, P.HIP_Y_HALF_SPACING),
+    "RH": (P.HIP_X_HIND, -P.HIP_Y_HALF_SPACING),
+}
+
+
+def _f(*values):
+    return " ".join(f"{v:.6g}" for v in values)
+
+
+def _inertial(mass, com, ixx, iyy, izz):
+    return (f'    <inertial>\n      <origin xyz="{_f(*com)}"/>\n      <mass value="{mass:.6g}"/>\n'
+            f'      <inertia ixx="{ixx:.6g}" iyy="{iyy:.6g}" izz="{izz:.6g}" ixy="0" ixz="0" iyz="0"/>\n'
+            f'    </inertial>\n')
+
+
+def _box_visual(size, center):
+    return (f'    <visual>\n      <origin xyz="{_f(*center)}"/>\n'
+            f'      <geometry><box size="{_f(*size)}"/></geometry>\n'
+            f'      <material name="grey"/>\n    </visual>\n')
+
+
+def _joint(name, kind, parent, child, origin, axis, lower, upper):
+    return (f'  <joint name="{name}" type="{kind}">\n    <parent link="{parent}"/>\n'
+            f'    <child link="{child}"/>\n    <origin xyz="{_f(*origin)}"/>\n'
+            f'    <axis xyz="{_f(*axis)}"/>\n'
+            f'    <limit lower="{lower:.6g}" upper="{upper:.6g}" effort="1000" velocity="100"/>\n'
+            f'  </joint>\n')
+
+
+def _leg(leg, hip_x, hip_y):
+    femur, tibia, foot = f"{leg}_femur", f"{leg}_tibia", f"{leg}_foot"
+    lim = P.MOTOR_ANGLE_LIMIT
+    tibia_com = (P.TIBIA_COM[0], 0.0, P.TIBIA_COM[1])
+    return (
+        f'  <link name="{femur}">\n'
+        + _inertial(FEMUR_LINK_MASS, (0, 0, -P.FEMUR_COM), P.FEMUR_IZZ, P.FEMUR_IZZ, THIN_LINK_I)
+        + _box_visual((LINK_WIDTH, LINK_WIDTH, P.L1), (0, 0, -P.L1 / 2))
+        + '  </link>\n'
+        + _joint(f"{leg}_hip", "revolute", "trunk", femur, (hip_x, hip_y, 0), (0, -1, 0), -lim, lim)
+        + f'  <link name="{tibia}">\n'
+        + _inertial(P.TIBIA_MASS, tibia_com, P.TIBIA_IZZ, P.TIBIA_IZZ, THIN_LINK_I)
+        + _box_visual((LINK_WIDTH, LINK_WIDTH, P.L2), (0, 0, -P.L2 / 2))
+        + '  </link>\n'
+        + _joint(f"{leg}_knee", "revolute", femur, tibia, (0, 0, -P.L1), (0, -1, 0),
+                 *P.KNEE_JOINT_LIMITS)
+        + f'  <link name="{foot}">\n'
+        + _inertial(FOOT_LINK_MASS, (0, 0, 0), THIN_LINK_I, THIN_LINK_I, THIN_LINK_I)
+        + f'    <visual>\n      <geometry><sphere radius="{FOOT_RADIUS}"/></geometry>\n'
+          f'      <material name="black"/>\n    </visual>\n'
+        + f'    <collision>\n      <geometry><sphere radius="{FOOT_RADIUS}"/></geometry>\n'
+          f'    </collision>\n'
+        + '  </link>\n'
+        + _joint(f"{leg}_spring", "prismatic", tibia, foot, (0, 0, -P.L2), (0, 0, 1),
+                 0.0, P.SPRING_TRAVEL)
+    )
+
+
+def laelaps_urdf() -> str:
+    """The whole URDF text of Laelaps II."""
+    ixx, iyy, izz = P.TRUNK_INERTIA
+    trunk = (
+        '  <link name="trunk">\n'
+        + _inertial(P.TRUNK_MASS, (P.TRUNK_COM_X, 0, 0), ixx, iyy, izz)
+        + _box_visual(P.TRUNK_SIZE, (0, 0, 0))
+        + f'    <collision>\n      <geometry><box size="{_f(*P.TRUNK_SIZE)}"/></geometry>\n'
+          f'    </collision>\n'
+        + '  </link>\n'
+    )
+    legs = "".join(_leg(leg, *HIPS[leg]) for leg in P.LEG_NAMES)
+    return (
+        '<?xml version="1.0"?>\n'
+        '<!-- Generated by robot/urdf.py from robot/params.py: edit those, then run\n'
+        '     python -m robot.urdf -->\n'
+        '<robot name="laelaps2">\n'
+        '  <material name="grey"><color rgba="0.6 0.6 0.65 1"/></material>\n'
+        '  <material name="black"><color rgba="0.1 0.1 0.1 1"/></material>\n'
+        + trunk + legs + '</robot>\n'
+    )
+
+
+if __name__ == "__main__":
+    URDF_PATH.write_text(laelaps_urdf())
+    print(f"wrote {URDF_PATH}")

@@ -1,0 +1,155 @@
+"""Laelaps II in PyBullet: it is built as documented, stands, carries its load on the
+springs, tracks its motor targets, trots, and keeps to its own physics client."""
+import numpy as np
+import pybullet as p
+import pytest
+
+from envs.gait import TROT, trot
+from robot import params as P
+from robot.kinematics import leg_ik
+from robot.sim import J_PARALLELOGRAM, MOTOR_NAMES, Laelaps, add_flat_ground
+from robot.urdf import FOOT_RADIUS, FOOT_LINK_MASS
+
+NEUTRAL_Y = -0.535                 # the middle of the paper's y_c range [-0.55, -0.52]
+
+
+@pytest.fixture
+def robot():
+    r = Laelaps()
+    add_flat_ground(r.client)
+    yield r
+    r.close()
+
+
+def settle(robot, seconds, toe_x=0.0, toe_y=NEUTRAL_Y):
+    robot.reset(toe_x, toe_y)
+    robot.set_toe_targets(np.full(4, toe_x), np.full(4, toe_y))
+    for _ in range(int(round(seconds / robot.physics_dt))):
+        robot.tick()
+
+
+def test_simulated_mass_is_the_published_total(robot):
+    assert robot.masses.sum() == pytest.approx(P.TOTAL_MASS)
+
+
+def test_simulated_trunk_inertia_is_the_published_one(robot):
+    inertia = p.getDynamicsInfo(robot.body, -1, physicsClientId=robot.client)[2]
+    assert inertia == pytest.approx(P.TRUNK_INERTIA)
+
+
+def test_joint_limits_are_the_gazebo_models(robot):
+    info = {p.getJointInfo(robot.body, j, physicsClientId=robot.client)[1].decode():
+            p.getJointInfo(robot.body, j, physicsClientId=robot.client)[8:10] for j in robot.joints}
+    assert info["LF_hip"] == pytest.approx((-P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT))
+    assert info["RH_knee"] == pytest.approx(P.KNEE_JOINT_LIMITS)
+    assert info["LH_spring"] == pytest.approx((0.0, P.SPRING_TRAVEL))
+
+
+def test_motor_names_go_leg_by_leg_hip_then_knee():
+    assert MOTOR_NAMES[:4] == ("LF_hip", "LF_knee", "RF_hip", "RF_knee")
+
+
+def test_motor_angles_follow_the_parallelogram(robot):
+    robot.reset(0.03, -0.53)
+    expected = np.stack(leg_ik(np.full(4, 0.03), np.full(4, -0.53)), axis=1).ravel()
+    np.testing.assert_allclose(robot.motor_angles(), expected, atol=1e-9)
+
+
+def test_joint_torques_are_the_transpose_of_the_angle_map():
+    # Virtual work: θ = J q  ⇒  τ_joints = Jᵀ τ_motors (see robot/kinematics.py).
+    tau_m = np.arange(1.0, 9.0)
+    tau_j = J_PARALLELOGRAM.T @ tau_m
+    np.testing.assert_allclose(tau_j[0::3], tau_m[0::2] + tau_m[1::2])     # hips
+    np.testing.assert_allclose(tau_j[1::3], tau_m[1::2])                   # knees
+    np.testing.assert_allclose(tau_j[2::3], 0.0)                           # springs
+
+
+@pytest.mark.parametrize("toe_y", [-0.52, -0.55])
+def test_robot_stands_three_seconds_at_the_height_the_kinematics_predict(robot, toe_y):
+    settle(robot, 3.0, toe_y=toe_y)
+    roll, pitch, _ = robot.rpy()
+    assert abs(roll) < 0.05 and abs(pitch) < 0.05
+    # Hip height: toe depth, plus the toe sphere, less the springs' static compression
+    # projected on the vertical (the tibia leans by theta_knee).
+    theta_knee = leg_ik(0.0, toe_y)[1]
+    predicted = -toe_y + FOOT_RADIUS - robot.spring_compression().mean() * np.cos(theta_knee)
+    assert robot.base_pose()[0][2] == pytest.approx(predicted, abs=0.02)
+    assert robot.foot_contacts().all()
+
+
+def contact_force_on_foot(robot, leg):
+    """Total ground force on one foot (normal plus both friction directions), world frame."""
+    force = np.zeros(3)
+    for pt in p.getContactPoints(bodyA=robot.body, linkIndexA=robot.feet[leg],
+                                 physicsClientId=robot.client):
+        # Normals point from the other body (B) onto the foot (A).
+        force += pt[9] * np.array(pt[7]) + pt[10] * np.array(pt[11]) + pt[12] * np.array(pt[13])
+    return force
+
+
+def test_springs_deflect_by_f_over_k_under_the_standing_load(robot):
+    settle(robot, 3.0)
+    s = robot.spring_compression()
+    for leg in range(4):
+        tibia = robot.feet[leg] - 1
+        orn = p.getLinkState(robot.body, tibia, physicsClientId=robot.client)[1]
+        axis = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]   # towards the knee
+        # At rest the spring pushes the foot down with k s; the ground pushes it up.
+        weight = np.array([0.0, 0.0, -FOOT_LINK_MASS * P.GRAVITY])
+        f_axis = (contact_force_on_foot(robot, leg) + weight) @ axis
+        assert s[leg] == pytest.approx(f_axis / P.SPRING_K, rel=0.10)
+    total = sum(contact_force_on_foot(robot, leg)[2] for leg in range(4))
+    assert total == pytest.approx(robot.masses.sum() * P.GRAVITY, rel=0.02)
+
+
+def test_hip_step_in_the_air_settles_without_exceeding_fifty_newton_metres():
+    robot = Laelaps(physics_dt=P.PHYSICS_DT)                # no ground: hung in the air
+    robot.reset(0.0, NEUTRAL_Y, base_xyz=(0, 0, 1.0))
+    p.createConstraint(robot.body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0, 0, 1.0],
+                       physicsClientId=robot.client)
+    targets = robot.motor_targets.copy()
+    targets[0] += 0.3                                      # LF hip: a 0.3 rad step
+    angles, torques = [], []
+    for _ in range(600):
+        robot.tick(targets)
+        angles.append(robot.motor_angles()[0])
+        torques.append(robot.motor_torques.copy())
+    robot.close()
+    angles, torques = np.array(angles), np.array(torques)
+    assert np.abs(torques).max() <= P.MAX_TORQUE + 1e-9
+    assert np.abs(torques[:, 0]).max() == pytest.approx(P.MAX_TORQUE)    # the step saturates
+    assert angles[-100:] == pytest.approx(targets[0], abs=0.01)          # settled
+    assert angles.max() - targets[0] < 0.1 * 0.3                         # overshoot < 10 %
+
+
+def test_trot_on_flat_ground_for_ten_seconds(robot):
+    robot.reset(0.0, NEUTRAL_Y)
+    trace = trot(robot, 10.0, 0.0, NEUTRAL_Y)
+    roll, pitch, yaw = trace["rpy"].T
+    distance = trace["xyz"][-1, 0] - trace["xyz"][0, 0]
+    assert np.abs(roll).max() < 0.3 and np.abs(pitch).max() < 0.3          # never fell
+    assert trace["xyz"][:, 2].min() > 0.4
+    assert distance / 10.0 >= 0.5 * TROT.v
+    assert np.abs(yaw).max() < 0.2
+    assert np.abs(trace["tau"]).max() <= P.MAX_TORQUE + 1e-9
+
+
+def test_two_robots_in_two_clients_do_not_interfere():
+    alone = Laelaps()
+    add_flat_ground(alone.client)
+    alone.reset(0.0, NEUTRAL_Y)
+    reference = np.concatenate([trot(alone, 0.1, 0.0, NEUTRAL_Y)["xyz"] for _ in range(10)])
+    alone.close()
+
+    a, b = Laelaps(), Laelaps()
+    add_flat_ground(a.client)                 # b has no ground: it falls, a must not care
+    a.reset(0.0, NEUTRAL_Y)
+    b.reset(0.05, -0.52)
+    trace_a = []
+    for _ in range(10):
+        trace_a.append(trot(a, 0.1, 0.0, NEUTRAL_Y)["xyz"])
+        b.tick(np.zeros(8))
+    np.testing.assert_array_equal(np.concatenate(trace_a), reference)
+    assert a.client != b.client
+    a.close()
+    b.close()
