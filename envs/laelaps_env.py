@@ -1,0 +1,208 @@
+"""LaelapsEnv: Laelaps II trots up a ramp; the policy chooses the toe-trajectory centres.
+
+The MDP of the paper's section 3.1. Where the paper is silent, the authors' earlier code
+(mastns/Laelaps2_DDPG, training_system/scripts/laelaps_env_ellipse.py) is followed; see
+docs/env.md for every choice.
+
+Observation (6, float32), from the trunk:
+    | index | quantity                                  | unit  |
+    | 0-2   | roll, pitch, yaw                          | rad   |
+    | 3-5   | roll, pitch, yaw rates (trunk-frame gyro) | rad/s |
+
+Action (8, in [-1, 1]): the ellipse centres [x_c1, y_c1, ..., x_c4, y_c4] in each leg's
+hip frame, legs in the order LF, RF, LH, RH:
+    x_c = 0.1 · a_x              ∈ [-0.1, 0.1] m      (paper 3.1)
+    y_c = -0.535 + 0.015 · a_y   ∈ [-0.55, -0.52] m   (paper 3.1)
+Finite values outside [-1, 1] are clipped; non-finite values or a wrong shape raise.
+
+One step holds the action for `action_duration` s of simulated time (1 s, as in the
+authors' code); at every physics tick the planner (eqs. 1-3), the leg IK and the motor
+PIDs run (robot/sim.py).
+
+Reward, eq. (4), from the whole robot's CoM:
+    r = w_f (x_t − x_{t−1}) − w_d (y_t − y_{t−1}),   w_f = 1, w_d = 2
+With reward="earlier", the authors' earlier variant: w_f Δx / cos(ramp pitch) − w_d |Δy|.
+
+Terminated when |roll| > 0.3, |pitch| > 0.3 + |ground pitch|, |yaw| > 0.2 rad, |y| > 0.2 m,
+the physics state is not finite, or the goal is reached (the CoM has come
+`goal_distance` m forward: 3.2 m on the training ramp). Truncated by the time limit of
+the registration (gymnasium's TimeLimit).
+"""
+import math
+
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+
+from envs.gait import TROT, trot_targets
+from envs.terrain import SCENARIOS, build_terrain
+from robot.sim import Laelaps
+
+# Action bounds of the paper, section 3.1.
+X_C_RANGE = (-0.1, 0.1)
+Y_C_RANGE = (-0.55, -0.52)
+# Termination thresholds of the authors' earlier code.
+MAX_ROLL, MAX_PITCH_OVER_SLOPE, MAX_YAW, MAX_LATERAL = 0.3, 0.3, 0.2, 0.2
+# Initial-state noise, uniform: trunk yaw (rad) and forward position (m) [chosen here].
+# With ±0.01 rad of yaw, hand-picked constant actions reached the top of the training
+# ramp on every seed; with ±0.05 rad (3 degrees of heading error) they do not, and a
+# policy must steer with feedback (docs/env.md, benchmarks/bench_baselines.py).
+INIT_YAW_NOISE, INIT_X_NOISE = 0.05, 0.01
+SETTLE_TIME = 0.25     # s standing on the initial centres before the first step
+OBS_LIMIT = np.array([np.pi] * 3 + [100.0] * 3, dtype=np.float32)
+
+
+def action_to_centres(action):
+    """Map an action in [-1, 1]^8 to (x_c, y_c), four centres each, m."""
+    a = np.asarray(action, dtype=float).reshape(4, 2)
+    x_mid, x_half = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
+    y_mid, y_half = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
+    return x_mid + x_half * a[:, 0], y_mid + y_half * a[:, 1]
+
+
+# Eq. (4): r = w_f (x_t − x_{t−1}) − w_d (y_t − y_{t−1})
+def reward_terms(com, com_prev, w_f=1.0, w_d=2.0, variant="paper", slope=0.0):
+    """The forward and drift terms of the reward (their sum is the reward)."""
+    dx, dy = com[0] - com_prev[0], com[1] - com_prev[1]
+    if variant == "paper":
+        return w_f * dx, -w_d * dy
+    return w_f * dx / math.cos(slope), -w_d * abs(dy)      # the authors' earlier code
+
+
+class LaelapsEnv(gym.Env):
+    """Laelaps II on one of envs.terrain.SCENARIOS (see the module docstring)."""
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(self, scenario="ramp10", action_duration=1.0, reward="paper", w_f=1.0,
+                 w_d=2.0, render_mode=None, gait=TROT, sample_every=None):
+        if scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}")
+        if reward not in ("paper", "earlier"):
+            raise ValueError(f"reward must be 'paper' or 'earlier', got {reward!r}")
+        if not action_duration > 0:
+            raise ValueError(f"action_duration must be positive, got {action_duration!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, "
+                             f"got {render_mode!r}")
+        self.scenario = SCENARIOS[scenario]
+        self.action_duration, self.reward_variant = action_duration, reward
+        self.w_f, self.w_d, self.gait = w_f, w_d, gait
+        self.render_mode, self.sample_every = render_mode, sample_every
+        self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, dtype=np.float32)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
+
+        self.robot = Laelaps(gui=render_mode == "human")
+        build_terrain(self.robot.client, self.scenario)
+        self.n_ticks = int(round(action_duration / self.robot.physics_dt))
+        self.com_start = self.com_prev = np.zeros(3)
+
+    # --- gymnasium API ---------------------------------------------------------------------
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        yaw = self.np_random.uniform(-INIT_YAW_NOISE, INIT_YAW_NOISE)
+        x = self.np_random.uniform(-INIT_X_NOISE, INIT_X_NOISE)
+        x_c, y_c = action_to_centres(np.zeros(8))
+        robot = self.robot
+        robot.reset(x_c, y_c, base_xyz=(x, 0.0, robot.standing_height(y_c.min()) + 1e-3),
+                    base_rpy=(0.0, 0.0, yaw))
+        robot.set_toe_targets(x_c, y_c)
+        for _ in range(int(round(SETTLE_TIME / robot.physics_dt))):
+            robot.tick()
+        robot.t = 0.0                          # the gait starts with the first step
+        self.com_start = self.com_prev = robot.com()
+        return self._observation(), self._info(self.com_start, (0.0, 0.0), None, x_c, y_c)
+
+    def step(self, action):
+        action = self._check_action(action)
+        x_c, y_c = action_to_centres(action)
+        robot = self.robot
+        targets = trot_targets(robot.t, self.n_ticks, robot.physics_dt, x_c, y_c, self.gait)
+        samples = self._run(targets)
+        com = robot.com()
+        obs = self._observation()
+        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(obs))):
+            # A physics blow-up ends the episode; it must never crash a training run.
+            info = self._info(com, (0.0, 0.0), "physics", x_c, y_c, samples)
+            return np.zeros(6, np.float32), 0.0, True, False, info
+        slope = self.scenario.slope(com[0])
+        terms = reward_terms(com, self.com_prev, self.w_f, self.w_d, self.reward_variant, slope)
+        self.com_prev = com
+        reason = self._termination_reason(com, slope)
+        info = self._info(com, terms, reason, x_c, y_c, samples)
+        return (np.clip(obs, -OBS_LIMIT, OBS_LIMIT), float(sum(terms)), reason is not None,
+                False, info)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        base, _ = self.robot.base_pose()
+        c = self.robot.client
+        view = p.computeViewMatrixFromYawPitchRoll(base, 2.0, 60.0, -20.0, 0.0, 2,
+                                                   physicsClientId=c)
+        proj = p.computeProjectionMatrixFOV(60.0, 4 / 3, 0.05, 20.0, physicsClientId=c)
+        _, _, rgba, _, _ = p.getCameraImage(320, 240, view, proj, renderer=p.ER_TINY_RENDERER,
+                                            physicsClientId=c)
+        return np.asarray(rgba, dtype=np.uint8).reshape(240, 320, 4)[:, :, :3]
+
+    def close(self):
+        self.robot.close()
+
+    # --- the pieces ---------------------------------------------------------------------------
+    def _check_action(self, action):
+        a = np.asarray(action, dtype=float)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    def _run(self, targets):
+        """Run the step's ticks; with sample_every, record what Figs. 6a and 6b plot."""
+        robot = self.robot
+        if self.sample_every is None:
+            robot.run(targets)
+            return None
+        chunk = max(1, int(round(self.sample_every / robot.physics_dt)))
+        samples = {"t": [], "rpy": [], "com": [], "motor_torques": []}
+        for k in range(0, len(targets), chunk):
+            robot.run(targets[k:k + chunk])
+            samples["t"].append(robot.t)
+            samples["rpy"].append(robot.rpy())
+            samples["com"].append(robot.com())
+            samples["motor_torques"].append(robot.motor_torques.copy())
+        return {key: np.array(value) for key, value in samples.items()}
+
+    def _observation(self):
+        return np.concatenate([self.robot.rpy(), self.robot.angular_velocity()]).astype(np.float32)
+
+    def _termination_reason(self, com, slope):
+        roll, pitch, yaw = self.robot.rpy()
+        if com[0] - self.com_start[0] >= self.scenario.goal_distance:
+            return "goal"
+        if abs(roll) > MAX_ROLL:
+            return "roll"
+        if abs(pitch) > MAX_PITCH_OVER_SLOPE + abs(slope):
+            return "pitch"
+        if abs(yaw) > MAX_YAW:
+            return "yaw"
+        if abs(com[1]) > MAX_LATERAL:
+            return "lateral"
+        return None
+
+    def _info(self, com, terms, reason, x_c, y_c, samples=None):
+        info = {
+            "com": com,
+            "rpy": self.robot.rpy(),
+            "reward_forward": terms[0],
+            "reward_drift": terms[1],
+            "distance": float(com[0] - self.com_start[0]),
+            "reached_goal": reason == "goal",
+            "termination_reason": reason,
+            "motor_torques": self.robot.motor_torques.copy(),
+            "toe_centres": np.stack([x_c, y_c], axis=1).ravel(),
+            "t_sim": self.robot.t,
+        }
+        if samples is not None:
+            info["samples"] = samples
+        return info

@@ -1,0 +1,199 @@
+"""The slope-handling env: spaces, action mapping, reward (eq. 4), termination, faults."""
+import gymnasium as gym
+import numpy as np
+import pybullet as p
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import envs
+from envs.laelaps_env import LaelapsEnv, action_to_centres, reward_terms
+
+NEUTRAL = np.zeros(8, dtype=np.float32)
+
+
+@pytest.fixture(scope="module")
+def flat():
+    env = LaelapsEnv("flat")
+    yield env
+    env.close()
+
+
+def test_spaces_are_six_observations_and_eight_actions(flat):
+    assert flat.observation_space.shape == (6,)
+    assert flat.action_space.shape == (8,)
+    assert np.all(flat.action_space.low == -1) and np.all(flat.action_space.high == 1)
+
+
+def test_actions_map_to_the_paper_centre_bounds():
+    x_c, y_c = action_to_centres(np.array([-1, -1, 1, 1, 0, 0, 0.5, -0.5]))
+    np.testing.assert_allclose(x_c, [-0.1, 0.1, 0.0, 0.05])
+    np.testing.assert_allclose(y_c, [-0.55, -0.52, -0.535, -0.5425])
+
+
+def test_every_registered_id_makes_the_scenario_it_names():
+    for env_id, (scenario, steps) in envs.ENV_IDS.items():
+        env = gym.make(env_id)
+        assert env.unwrapped.scenario.name == scenario
+        assert env.spec.max_episode_steps == steps
+        env.close()
+
+
+def test_reward_is_eq_4_recomputed_from_the_com_over_an_episode():
+    env = gym.make("Laelaps-Ramp10-v0")
+    _, info = env.reset(seed=3)
+    com_prev, rng = info["com"], np.random.default_rng(0)
+    for _ in range(4):
+        _, r, terminated, truncated, info = env.step(rng.uniform(-0.3, 0.3, 8))
+        dx, dy = info["com"][0] - com_prev[0], info["com"][1] - com_prev[1]
+        assert r == pytest.approx(1.0 * dx - 2.0 * dy)                   # w_f = 1, w_d = 2
+        assert r == pytest.approx(info["reward_forward"] + info["reward_drift"])
+        com_prev = info["com"]
+        if terminated or truncated:
+            break
+    env.close()
+
+
+def test_literal_drift_term_rewards_drifting_right_and_earlier_variant_punishes_both():
+    right, left = np.array([0.0, -0.1, 0]), np.array([0.0, 0.1, 0])
+    origin = np.zeros(3)
+    assert sum(reward_terms(right, origin)) > 0 > sum(reward_terms(left, origin))
+    assert sum(reward_terms(right, origin, variant="earlier")) == \
+        sum(reward_terms(left, origin, variant="earlier")) == pytest.approx(-0.2)
+
+
+def test_earlier_variant_measures_progress_along_the_slope():
+    forward, _ = reward_terms(np.array([1.0, 0, 0]), np.zeros(3), variant="earlier",
+                              slope=np.radians(10))
+    assert forward == pytest.approx(1 / np.cos(np.radians(10)))
+
+
+def test_neutral_trot_on_flat_ground_reaches_the_goal(flat):
+    flat.reset(seed=0)
+    for _ in range(20):
+        _, _, terminated, truncated, info = flat.step(NEUTRAL)
+        if terminated:
+            break
+    assert info["termination_reason"] == "goal" and info["reached_goal"]
+    assert info["distance"] >= flat.scenario.goal_distance
+
+
+def place(env, xyz=None, rpy=(0.0, 0.0, 0.0), velocity=None):
+    r = env.robot
+    pos, _ = p.getBasePositionAndOrientation(r.body, physicsClientId=r.client)
+    p.resetBasePositionAndOrientation(r.body, xyz or pos, p.getQuaternionFromEuler(rpy),
+                                      physicsClientId=r.client)
+    if velocity is not None:
+        p.resetBaseVelocity(r.body, velocity, velocity, physicsClientId=r.client)
+
+
+@pytest.mark.parametrize("reason, pose", [
+    ("roll", {"rpy": (0.6, 0.0, 0.0)}),
+    ("pitch", {"xyz": (0.0, 0.0, 6.0), "rpy": (0.0, 0.8, 0.0)}),          # in free fall
+    ("yaw", {"rpy": (0.0, 0.0, 0.3)}),
+    ("lateral", {"xyz": (0.0, 0.3, 0.56)}),
+    ("physics", {"velocity": [float("nan")] * 3}),
+])
+def test_each_termination_reason_can_be_triggered(flat, reason, pose):
+    flat.reset(seed=0)
+    place(flat, **pose)
+    obs, _, terminated, truncated, info = flat.step(NEUTRAL)
+    assert terminated and not truncated
+    assert info["termination_reason"] == reason
+    assert flat.observation_space.contains(obs)
+
+
+def test_time_limit_truncates():
+    env = gym.make("Laelaps-Flat-v0", max_episode_steps=2)
+    env.reset(seed=0)
+    env.step(NEUTRAL)
+    _, _, terminated, truncated, _ = env.step(NEUTRAL)
+    assert truncated and not terminated
+    env.close()
+
+
+def test_same_seed_and_actions_give_identical_trajectories():
+    def episode():
+        env = LaelapsEnv("ramp10")
+        obs, _ = env.reset(seed=7)
+        trace = [obs]
+        for k in range(3):
+            trace.append(env.step(np.full(8, 0.2 * k, np.float32))[0])
+        env.close()
+        return np.array(trace)
+
+    np.testing.assert_array_equal(episode(), episode())
+
+
+def test_seeds_change_the_initial_heading(flat):
+    yaws = {round(float(flat.reset(seed=s)[0][2]), 6) for s in range(5)}
+    assert len(yaws) == 5
+
+
+@pytest.mark.parametrize("bad, match", [(np.full(8, np.nan), "finite"), (np.zeros(7), "shape"),
+                                        (np.zeros((2, 4)), "shape")])
+def test_bad_actions_raise_naming_the_problem(flat, bad, match):
+    flat.reset(seed=0)
+    with pytest.raises(ValueError, match=match):
+        flat.step(bad)
+
+
+def test_actions_outside_the_box_are_clipped(flat):
+    flat.reset(seed=1)
+    big = flat.step(np.full(8, 5.0))[4]["toe_centres"]
+    flat.reset(seed=1)
+    one = flat.step(np.full(8, 1.0))[4]["toe_centres"]
+    np.testing.assert_array_equal(big, one)
+
+
+def test_info_carries_what_the_figures_need(flat):
+    flat.reset(seed=0)
+    info = flat.step(NEUTRAL)[4]
+    for key in ("com", "rpy", "reward_forward", "reward_drift", "reached_goal",
+                "termination_reason", "motor_torques", "toe_centres"):
+        assert key in info
+    assert info["motor_torques"].shape == (8,) and info["toe_centres"].shape == (8,)
+
+
+def test_sampling_records_the_step_at_the_asked_rate():
+    env = LaelapsEnv("flat", sample_every=0.05)
+    env.reset(seed=0)
+    samples = env.step(NEUTRAL)[4]["samples"]
+    assert samples["t"].shape == (20,) and samples["motor_torques"].shape == (20, 8)
+    assert np.abs(samples["motor_torques"]).max() <= 50.0
+    env.close()
+
+
+def test_gymnasium_env_checker_passes():
+    env = LaelapsEnv("flat")
+    check_env(env, skip_render_check=True)
+    env.close()
+
+
+def test_rgb_array_renders_headless_following_the_robot():
+    env = LaelapsEnv("ramp10", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    assert frame.std() > 10                         # an image, not a blank
+    env.close()
+
+
+def rss_mb():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * 4096 / 2**20
+
+
+def test_two_hundred_resets_keep_memory_flat(flat):
+    for seed in range(20):
+        flat.reset(seed=seed)
+    before = rss_mb()
+    for seed in range(200):
+        flat.reset(seed=seed)
+    assert rss_mb() - before < 5.0
+
+
+def test_unknown_scenario_and_reward_raise():
+    with pytest.raises(ValueError, match="scenario"):
+        LaelapsEnv("moon")
+    with pytest.raises(ValueError, match="reward"):
+        LaelapsEnv("flat", reward="fast")
