@@ -1,0 +1,1 @@
+"""DDPG, SAC and PPO, one self-contained file each, plus algos/common.py."""

@@ -1,0 +1,264 @@
+"""Deep Deterministic Policy Gradient (DDPG), paper section 3.2, eq. (5).
+
+Off-policy, deterministic actor μ(s), critic Q(s, a), a target copy of each, and
+Ornstein-Uhlenbeck noise on the actor's output for exploration (Lillicrap et al. 2015;
+the paper's [12], [14], [19]).
+
+Pseudocode (each line is a section of this file):
+    for every env step:
+        a = clip(μ(s) + ε, −1, 1), ε from the OU process           # 5. act
+        store (s, a, r, s', terminated)                            # 6. train
+        if the buffer holds update_after transitions:
+            sample a batch B
+            critic: minimise (Q(s, a) − y)², y = r + γ (1 − d) Q'(s', μ'(s'))   # 3. loss_q
+            actor: ascend eq. (5), i.e. minimise −Q(s, μ(s))       # 3. loss_pi
+            targets: θ' ← (1 − τ) θ' + τ θ                          # 4. update
+        every eval_every steps: validate, log, checkpoint          # 6. train
+
+Sections, the same in ddpg.py, sac.py and ppo.py:
+    1. config  2. networks  3. losses  4. update  5. act  6. train
+"""
+import time
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+
+from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, ReplayBuffer,
+                          check_config, load_checkpoint, make_optimizer, mean_or_nan, mlp, param,
+                          restore_rngs, rng_states, save_checkpoint, seed_everything,
+                          soft_update, to_env_action, validate)
+
+ALGO = "ddpg"
+
+
+# --- 1. Config -------------------------------------------------------------------------------
+@dataclass
+class DDPGConfig:
+    total_steps: int = param(20_000, "env steps of training (paper 4.3: 20K)")
+    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    hidden: tuple = param((500, 400), "hidden units of actor and critic (paper 4.2)")
+    lr_pi: float = param(1e-4, "actor learning rate (paper 4.2)")
+    lr_q: float = param(1e-3, "critic learning rate (paper 4.2)")
+    batch_size: int = param(128, "minibatch size N of eq. (5) (paper 4.2)")
+    buffer_size: int = param(10_000, "replay buffer size (paper 4.2: 10K)")
+    gamma: float = param(0.99, "discount γ (authors' earlier code)")
+    tau: float = param(1e-3, "soft target update τ (authors' earlier code)")
+    update_after: int = param(300, "env steps before the first update (authors' earlier code)")
+    ou_mu: float = param(0.0, "OU noise mean μ (authors' earlier code)")
+    ou_theta: float = param(0.15, "OU noise mean reversion θ (authors' earlier code)")
+    ou_sigma: float = param(0.2, "OU noise scale σ (authors' earlier code)")
+    ou_dt: float = param(1.0, "OU time step dt, in env steps (standard: 1)")
+    eval_every: int = param(500, "env steps between validations (paper 4.3)")
+    eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
+    optimizer: str = param("adam", "adam, sgd or adabound (paper Fig. 4b)")
+    device: str = param("cpu", "torch device for the networks: cpu or cuda")
+
+    def __post_init__(self):
+        check_config(self, positive=("total_steps", "lr_pi", "lr_q", "batch_size", "buffer_size",
+                                     "tau", "ou_theta", "ou_dt", "eval_every", "eval_episodes"),
+                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS})
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"DDPGConfig.batch_size ({self.batch_size}) must not exceed "
+                             f"buffer_size ({self.buffer_size})")
+        if self.ou_sigma < 0:
+            raise ValueError(f"DDPGConfig.ou_sigma must be non-negative, got {self.ou_sigma!r}")
+
+
+# --- 2. Networks -----------------------------------------------------------------------------
+class Actor(nn.Module):
+    """μ(s) ∈ [−1, 1]^act_dim: tanh on the last layer; to_env_action scales it to the env."""
+
+    def __init__(self, obs_dim, act_dim, hidden):
+        super().__init__()
+        self.mu = mlp([obs_dim, *hidden, act_dim], nn.ReLU, nn.Tanh)
+
+    def forward(self, o):
+        return self.mu(o)
+
+
+class Critic(nn.Module):
+    """Q(s, a): the state and the action concatenated at the input."""
+
+    def __init__(self, obs_dim, act_dim, hidden):
+        super().__init__()
+        self.q = mlp([obs_dim + act_dim, *hidden, 1])
+
+    def forward(self, o, a):
+        return self.q(torch.cat([o, a], dim=-1)).squeeze(-1)
+
+
+class OUNoise:
+    """Ornstein-Uhlenbeck process, temporally correlated exploration noise:
+
+        x ← x + θ (μ − x) dt + σ √dt · N(0, 1)
+
+    Its stationary standard deviation is σ / √(2θ − θ² dt) (0.38 for θ = 0.15, σ = 0.2,
+    dt = 1). Trap: reset it at the start of every episode, or one episode's drift carries
+    into the next.
+    """
+
+    def __init__(self, size, mu, theta, sigma, dt, rng: np.random.Generator):
+        self.mu, self.theta, self.sigma, self.dt, self.rng = mu, theta, sigma, dt, rng
+        self.x = np.full(size, mu, dtype=float)
+
+    def reset(self):
+        self.x[:] = self.mu
+
+    def __call__(self):
+        self.x += (self.theta * (self.mu - self.x) * self.dt
+                   + self.sigma * np.sqrt(self.dt) * self.rng.standard_normal(self.x.shape))
+        return self.x.copy()
+
+
+# --- 3. Losses ---------------------------------------------------------------------------------
+# Eq. (5): ∇_θμ J = 1/N Σ_i ∇_a Q(s, a | θ^Q)|_{s=s_i, a=μ(s_i)} ∇_θμ μ(s | θ^μ)|_{s_i}
+#   ⇔ gradient descent on  L_μ = −1/N Σ_i Q(s_i, μ(s_i))  (autograd applies the chain rule)
+def loss_pi(actor, critic, batch):
+    return -critic(batch["o"], actor(batch["o"])).mean()
+
+
+# TD target: y = r + γ (1 − d) Q'(s', μ'(s')),   L_Q = 1/N Σ_i (Q(s_i, a_i) − y_i)²
+def loss_q(actor_targ, critic, critic_targ, batch, gamma):
+    with torch.no_grad():                      # trap: the target must not be trained
+        y = batch["r"] + gamma * (1 - batch["d"]) * critic_targ(batch["o2"], actor_targ(batch["o2"]))
+    q = critic(batch["o"], batch["a"])
+    return ((q - y) ** 2).mean(), q
+
+
+# --- 4. Update -----------------------------------------------------------------------------------
+class DDPG:
+    """Networks, targets and optimizers of DDPG, and one training step on a batch."""
+
+    def __init__(self, obs_dim, act_dim, cfg: DDPGConfig):
+        self.cfg = cfg
+        self.actor = Actor(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.critic = Critic(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.actor_targ = Actor(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.critic_targ = Critic(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.actor_targ.load_state_dict(self.actor.state_dict())
+        self.critic_targ.load_state_dict(self.critic.state_dict())
+        for p in [*self.actor_targ.parameters(), *self.critic_targ.parameters()]:
+            p.requires_grad_(False)            # targets move only by soft_update
+        self.pi_opt = make_optimizer(cfg.optimizer, self.actor.parameters(), cfg.lr_pi)
+        self.q_opt = make_optimizer(cfg.optimizer, self.critic.parameters(), cfg.lr_q)
+
+    def update(self, batch):
+        cfg = self.cfg
+        self.q_opt.zero_grad()
+        l_q, q = loss_q(self.actor_targ, self.critic, self.critic_targ, batch, cfg.gamma)
+        l_q.backward()
+        self.q_opt.step()
+
+        # The actor's loss goes through the critic: freeze the critic so that this step
+        # computes no gradients for it.
+        for p in self.critic.parameters():
+            p.requires_grad_(False)
+        self.pi_opt.zero_grad()
+        l_pi = loss_pi(self.actor, self.critic, batch)
+        l_pi.backward()
+        self.pi_opt.step()
+        for p in self.critic.parameters():
+            p.requires_grad_(True)
+
+        soft_update(self.actor_targ, self.actor, cfg.tau)
+        soft_update(self.critic_targ, self.critic, cfg.tau)
+        return {"loss_q": l_q.item(), "loss_pi": l_pi.item(), "q_mean": q.mean().item()}
+
+    # --- 5. Act ----------------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, o, noise=None):
+        """μ(s), plus exploration noise when given, clipped to [−1, 1]."""
+        a = self.actor(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)).cpu().numpy()
+        return a if noise is None else np.clip(a + noise, -1.0, 1.0)
+
+    def state_dict(self):
+        return {name: getattr(self, name).state_dict()
+                for name in ("actor", "critic", "actor_targ", "critic_targ", "pi_opt", "q_opt")}
+
+    def load_state_dict(self, state):
+        for name, value in state.items():
+            getattr(self, name).load_state_dict(value)
+
+
+# --- 6. Train --------------------------------------------------------------------------------------
+def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
+    """Train DDPG on env_fn() for cfg.total_steps env steps.
+
+    run_dir: where progress.csv and checkpoint.pt go (None: keep nothing on disk).
+    resume: continue from run_dir/checkpoint.pt (a new episode starts: the simulator's
+        state within an episode is not saved).
+    progress: called after every env step with (step, row), row being the latest
+        validation's log row or None.
+    Returns the list of log rows. Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
+    """
+    seed_everything(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    env, test_env = env_fn(), env_fn()
+    if not isinstance(env.action_space, gym.spaces.Box):
+        raise ValueError(f"DDPG needs a Box action space, got {env.action_space}")
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    agent = DDPG(obs_dim, act_dim, cfg)
+    buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
+    noise = OUNoise(act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, rng)
+    log, step, episodes, elapsed = ProgressLog(run_dir), 0, 0, 0.0
+
+    if resume:
+        state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
+        agent.load_state_dict(state["agent"])
+        buf.load_state_dict(state["buffer"])
+        noise.x[:] = state["ou_x"].numpy()
+        restore_rngs(state["rngs"], rng)
+        step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
+
+    def checkpoint():
+        if run_dir is not None:
+            save_checkpoint(f"{run_dir}/{CHECKPOINT}", {
+                "algo": ALGO, "config": asdict(cfg), "step": step, "episodes": episodes,
+                "elapsed": elapsed + time.time() - start, "agent": agent.state_dict(),
+                "buffer": buf.state_dict(), "ou_x": torch.as_tensor(noise.x),
+                "rngs": rng_states(rng)})
+
+    start = time.time()
+    env.action_space.seed(cfg.seed + step)
+    o, _ = env.reset(seed=cfg.seed + step)
+    noise.reset()
+    ep_ret, train_returns, stats = 0.0, [], []
+    with DeferredInterrupt() as stop:
+        while step < cfg.total_steps:
+            a = agent.act(o, noise())
+            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
+            # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
+            # episode was cut short, not ended: the value of s' still counts in the target.
+            buf.store(o, a, r, o2, terminated)
+            o, ep_ret, step = o2, ep_ret + r, step + 1
+            if terminated or truncated:
+                train_returns.append(ep_ret)
+                o, _ = env.reset()
+                noise.reset()
+                ep_ret, episodes = 0.0, episodes + 1
+
+            if buf.n >= cfg.update_after:
+                stats.append(agent.update(buf.sample(cfg.batch_size, rng)))
+
+            row = None
+            if step % cfg.eval_every == 0 or step == cfg.total_steps:
+                eval_return, eval_length = validate(test_env, lambda x: to_env_action(
+                    agent.act(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
+                row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
+                       "train_return": mean_or_nan(train_returns), "episodes": episodes,
+                       **{k: mean_or_nan([s[k] for s in stats]) for k in ("loss_q", "loss_pi", "q_mean")},
+                       "time": elapsed + time.time() - start}
+                log.write(row)
+                checkpoint()
+                train_returns, stats = [], []
+            if progress is not None:
+                progress(step, row)
+            if stop.requested:
+                checkpoint()
+                raise KeyboardInterrupt
+    env.close()
+    test_env.close()
+    return log.rows

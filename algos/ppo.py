@@ -1,0 +1,294 @@
+"""Proximal Policy Optimization (PPO) with the clipped objective, paper section 3.4, eq. (7)
+(Schulman, Wolski, Dhariwal, Radford and Klimov 2017, the paper's [19]).
+
+On-policy: collect a rollout of `rollout_steps` env steps with the current Gaussian
+policy, estimate advantages with GAE(λ), improve the policy for `epochs` passes of
+minibatches on the clipped objective, fit V(s) to the returns, then throw the rollout
+away. Sample efficiency is the price: every transition is used for one update only.
+
+Pseudocode (sections as in ddpg.py and sac.py):
+    repeat:
+        collect T = rollout_steps transitions with a ~ N(μ(s), σ²)  # 5. act, 6. train
+        Â_t = GAE(λ) from δ_t = r_t + γ (1 − d_t) V(s_{t+1}) − V(s_t)  # 3. gae
+        for epochs: for minibatches of the rollout:
+            π: maximise eq. (7), L^CLIP                             # 3. loss_pi
+            V: minimise (V(s_t) − (Â_t + V_old(s_t)))²                # 3. loss_v
+        discard the rollout                                         # 4. update
+    every eval_every steps: validate with a = μ(s), log, checkpoint
+"""
+import time
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+
+from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, check_config,
+                          load_checkpoint, make_optimizer, mean_or_nan, mlp, param, restore_rngs,
+                          rng_states, save_checkpoint, seed_everything, to_env_action, validate)
+
+ALGO = "ppo"
+
+
+# --- 1. Config -------------------------------------------------------------------------------
+@dataclass
+class PPOConfig:
+    total_steps: int = param(25_000, "env steps of training (paper 4.3: PPO needed 25K)")
+    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    hidden: tuple = param((64, 64), "hidden units of actor and critic (paper 4.2)")
+    lr_pi: float = param(1e-3, "actor learning rate (paper 4.2)")
+    lr_v: float = param(1e-3, "critic learning rate (paper 4.2)")
+    rollout_steps: int = param(256, "env steps T per rollout, the 'trajectory size' (paper 4.2)")
+    minibatch_size: int = param(64, "minibatch size (paper 4.2)")
+    epochs: int = param(30, "passes over each rollout (paper 4.2)")
+    gamma: float = param(0.99, "discount γ (standard value; the paper is silent)")
+    lam: float = param(0.95, "GAE λ (standard value, Schulman et al. 2016; paper silent)")
+    clip_eps: float = param(0.2, "clip range ε of eq. (7) (standard value of [19]; paper silent)")
+    log_std_init: float = param(-0.5, "initial log σ of the Gaussian policy (standard value)")
+    normalize_adv: bool = param(True, "normalise advantages per minibatch (standard practice)")
+    eval_every: int = param(500, "env steps between validations (paper 4.3)")
+    eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
+    optimizer: str = param("adam", "adam, sgd or adabound")
+    device: str = param("cpu", "torch device for the networks: cpu or cuda")
+
+    def __post_init__(self):
+        check_config(self, positive=("total_steps", "lr_pi", "lr_v", "rollout_steps",
+                                     "minibatch_size", "epochs", "clip_eps", "eval_every",
+                                     "eval_episodes"),
+                     unit_interval=("gamma", "lam"), choices={"optimizer": OPTIMIZERS})
+        if self.minibatch_size > self.rollout_steps:
+            raise ValueError(f"PPOConfig.minibatch_size ({self.minibatch_size}) must not exceed "
+                             f"rollout_steps ({self.rollout_steps})")
+
+
+# --- 2. Networks -----------------------------------------------------------------------------
+class GaussianActor(nn.Module):
+    """π(a|s) = N(μ(s), σ²), with log σ a learned vector that does not depend on the state."""
+
+    def __init__(self, obs_dim, act_dim, hidden, log_std_init):
+        super().__init__()
+        self.mu = mlp([obs_dim, *hidden, act_dim], nn.Tanh)
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
+
+    def distribution(self, o):
+        return torch.distributions.Normal(self.mu(o), self.log_std.exp())
+
+    def log_prob(self, o, a):
+        return self.distribution(o).log_prob(a).sum(-1)
+
+
+class Critic(nn.Module):
+    """V(s)."""
+
+    def __init__(self, obs_dim, hidden):
+        super().__init__()
+        self.v = mlp([obs_dim, *hidden, 1], nn.Tanh)
+
+    def forward(self, o):
+        return self.v(o).squeeze(-1)
+
+
+# --- 3. Losses ---------------------------------------------------------------------------------
+# GAE(λ) (Schulman et al. 2016):
+#   δ_t = r_t + γ V(s_{t+1}) (1 − terminated_t) − V(s_t)
+#   Â_t = δ_t + γ λ (1 − ended_t) Â_{t+1},   ended = terminated or truncated
+# Trap: bootstrap at a truncation (the time limit cut the episode: V(s_{t+1}) of the real
+# last observation counts) but not at a termination; and never let Â run across the end of
+# an episode into the next one.
+def gae(r, v, v_next, terminated, ended, gamma, lam):
+    """Advantages Â_t of a rollout (numpy arrays of length T); v_next = V(s_{t+1})."""
+    delta = r + gamma * v_next * (1.0 - terminated) - v
+    adv = np.zeros_like(r)
+    running = 0.0
+    for t in reversed(range(len(r))):
+        running = delta[t] + gamma * lam * (1.0 - ended[t]) * running
+        adv[t] = running
+    return adv
+
+
+# Eq. (7): L^CLIP(θ) = Ê_t[min(r_t(θ) Â_t, clip(r_t(θ), 1 − ε, 1 + ε) Â_t)],
+#          r_t(θ) = π_θ(a_t|s_t) / π_θold(a_t|s_t).   Gradient descent on −L^CLIP.
+def loss_pi(logp, logp_old, adv, clip_eps):
+    ratio = torch.exp(logp - logp_old)
+    clipped = torch.clamp(ratio, 1 - clip_eps, 1 + clip_eps)
+    return -torch.min(ratio * adv, clipped * adv).mean()
+
+
+# Value loss: L_V = Ê_t[(V(s_t) − R̂_t)²],  R̂_t = Â_t + V_old(s_t)
+def loss_v(v, ret):
+    return ((v - ret) ** 2).mean()
+
+
+# --- 4. Update -----------------------------------------------------------------------------------
+class Rollout:
+    """The last `size` transitions collected with the current policy (discarded after use)."""
+
+    KEYS = ("o", "a", "r", "o2", "terminated", "ended", "logp")
+
+    def __init__(self, obs_dim, act_dim, size):
+        self.o, self.o2 = np.zeros((size, obs_dim)), np.zeros((size, obs_dim))
+        self.a = np.zeros((size, act_dim))
+        self.r, self.terminated, self.ended, self.logp = (np.zeros(size) for _ in range(4))
+        self.n, self.size = 0, size
+
+    def store(self, o, a, r, o2, terminated, ended, logp):
+        for key, value in zip(self.KEYS, (o, a, r, o2, terminated, ended, logp)):
+            getattr(self, key)[self.n] = value
+        self.n += 1
+
+    def full(self):
+        return self.n == self.size
+
+    def state_dict(self):
+        return {**{k: torch.as_tensor(getattr(self, k)) for k in self.KEYS}, "n": self.n}
+
+    def load_state_dict(self, state):
+        for k in self.KEYS:
+            getattr(self, k)[:] = state[k].numpy()
+        self.n = int(state["n"])
+
+
+class PPO:
+    """Actor, critic and their optimizers; one update on a full rollout."""
+
+    def __init__(self, obs_dim, act_dim, cfg: PPOConfig):
+        self.cfg = cfg
+        self.pi = GaussianActor(obs_dim, act_dim, cfg.hidden, cfg.log_std_init).to(cfg.device)
+        self.v = Critic(obs_dim, cfg.hidden).to(cfg.device)
+        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi)
+        self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v)
+
+    def update(self, rollout: Rollout, rng: np.random.Generator):
+        cfg, dev = self.cfg, self.cfg.device
+        tensor = lambda x: torch.as_tensor(x, dtype=torch.float32, device=dev)
+        o, a, logp_old = tensor(rollout.o), tensor(rollout.a), tensor(rollout.logp)
+        with torch.no_grad():
+            v_old, v_next = self.v(o).cpu().numpy(), self.v(tensor(rollout.o2)).cpu().numpy()
+        adv = gae(rollout.r, v_old, v_next, rollout.terminated, rollout.ended, cfg.gamma, cfg.lam)
+        adv, ret = tensor(adv), tensor(adv + v_old)
+
+        stats = {"loss_pi": [], "loss_v": [], "kl": [], "clip_frac": []}
+        for _ in range(cfg.epochs):
+            order = rng.permutation(rollout.n)
+            for start in range(0, rollout.n, cfg.minibatch_size):
+                idx = torch.as_tensor(order[start:start + cfg.minibatch_size])
+                mb_adv = adv[idx]
+                if cfg.normalize_adv and len(idx) > 1:
+                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+                logp = self.pi.log_prob(o[idx], a[idx])
+                self.pi_opt.zero_grad()
+                l_pi = loss_pi(logp, logp_old[idx], mb_adv, cfg.clip_eps)
+                l_pi.backward()
+                self.pi_opt.step()
+                self.v_opt.zero_grad()
+                l_v = loss_v(self.v(o[idx]), ret[idx])
+                l_v.backward()
+                self.v_opt.step()
+                with torch.no_grad():
+                    log_ratio = logp - logp_old[idx]
+                    stats["kl"].append((log_ratio.exp() - 1 - log_ratio).mean().item())
+                    stats["clip_frac"].append(((log_ratio.exp() - 1).abs() > cfg.clip_eps)
+                                              .float().mean().item())
+                stats["loss_pi"].append(l_pi.item())
+                stats["loss_v"].append(l_v.item())
+        rollout.n = 0                           # on-policy: the rollout is used once
+        return {**{k: float(np.mean(v)) for k, v in stats.items()},
+                "std": self.pi.log_std.exp().mean().item()}
+
+    # --- 5. Act ----------------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, o, deterministic=False):
+        """(a, log π(a|s)) with a ~ N(μ(s), σ²), or (μ(s), None) when deterministic."""
+        o = torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)
+        if deterministic:
+            return self.pi.mu(o).cpu().numpy(), None
+        dist = self.pi.distribution(o)
+        a = dist.sample()
+        return a.cpu().numpy(), dist.log_prob(a).sum(-1).item()
+
+    def state_dict(self):
+        return {name: getattr(self, name).state_dict() for name in ("pi", "v", "pi_opt", "v_opt")}
+
+    def load_state_dict(self, state):
+        for name, value in state.items():
+            getattr(self, name).load_state_dict(value)
+
+
+def env_action(a, action_space):
+    """The Gaussian sample is unbounded: clip to [−1, 1] for the env, but store the sample
+    itself, whose log-probability the ratio of eq. (7) needs."""
+    return to_env_action(np.clip(a, -1.0, 1.0), action_space)
+
+
+# --- 6. Train --------------------------------------------------------------------------------------
+def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
+    """Train PPO on env_fn() for cfg.total_steps env steps.
+
+    Arguments and return value as ddpg.train. A checkpoint also holds the rollout
+    collected so far, so a resumed run goes on with it.
+    """
+    seed_everything(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    env, test_env = env_fn(), env_fn()
+    if not isinstance(env.action_space, gym.spaces.Box):
+        raise ValueError(f"PPO needs a Box action space, got {env.action_space}")
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    agent = PPO(obs_dim, act_dim, cfg)
+    rollout = Rollout(obs_dim, act_dim, cfg.rollout_steps)
+    log, step, episodes, elapsed = ProgressLog(run_dir), 0, 0, 0.0
+
+    if resume:
+        state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
+        agent.load_state_dict(state["agent"])
+        rollout.load_state_dict(state["rollout"])
+        restore_rngs(state["rngs"], rng)
+        step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
+
+    def checkpoint():
+        if run_dir is not None:
+            save_checkpoint(f"{run_dir}/{CHECKPOINT}", {
+                "algo": ALGO, "config": asdict(cfg), "step": step, "episodes": episodes,
+                "elapsed": elapsed + time.time() - start, "agent": agent.state_dict(),
+                "rollout": rollout.state_dict(), "rngs": rng_states(rng)})
+
+    start = time.time()
+    o, _ = env.reset(seed=cfg.seed + step)
+    ep_ret, train_returns, stats = 0.0, [], []
+    with DeferredInterrupt() as stop:
+        while step < cfg.total_steps:
+            a, logp = agent.act(o)
+            o2, r, terminated, truncated, _ = env.step(env_action(a, env.action_space))
+            # o2 is the real last observation even when the episode ended: GAE bootstraps
+            # from it at a truncation (see gae).
+            rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
+            o, ep_ret, step = o2, ep_ret + r, step + 1
+            if terminated or truncated:
+                train_returns.append(ep_ret)
+                o, _ = env.reset()
+                ep_ret, episodes = 0.0, episodes + 1
+
+            if rollout.full():
+                stats.append(agent.update(rollout, rng))
+
+            row = None
+            if step % cfg.eval_every == 0 or step == cfg.total_steps:
+                eval_return, eval_length = validate(test_env, lambda x: env_action(
+                    agent.act(x, deterministic=True)[0], env.action_space), cfg.eval_episodes,
+                    cfg.seed + 10_000)
+                row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
+                       "train_return": mean_or_nan(train_returns), "episodes": episodes,
+                       **{k: mean_or_nan([s[k] for s in stats])
+                          for k in ("loss_pi", "loss_v", "kl", "clip_frac", "std")},
+                       "time": elapsed + time.time() - start}
+                log.write(row)
+                checkpoint()
+                train_returns, stats = [], []
+            if progress is not None:
+                progress(step, row)
+            if stop.requested:
+                checkpoint()
+                raise KeyboardInterrupt
+    env.close()
+    test_env.close()
+    return log.rows

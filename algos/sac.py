@@ -1,0 +1,299 @@
+"""Soft Actor-Critic (SAC), the 2018 version the paper cites ([18]: Haarnoja, Zhou, Abbeel
+and Levine, ICML 2018), paper section 3.3, eq. (6).
+
+Which SAC this is. The first SAC learns three function approximators: a stochastic actor
+π(a|s) (a tanh-squashed Gaussian), a soft Q-function Q(s, a), and a state-value function
+V(s) with a slowly moving target copy V'. The entropy weight α is a fixed
+hyperparameter (here 1/α = 150, paper 4.2): there is no automatic tuning of α. The later
+SAC (Haarnoja et al., "Soft Actor-Critic Algorithms and Applications", 2018) dropped V:
+since V(s) = E_a~π[Q(s, a) − α log π(a|s)], a Q target network gives the same backup with
+one network fewer, and it added the automatic tuning of α. [18] also offers two Q
+networks with the minimum taken against overestimation; here that is an option
+(`two_q`), off by default, because the paper speaks of one "soft Q-function network".
+
+Eq. (6), the maximum-entropy objective, J(π) = Σ_t E_(s_t, a_t)~ρ_π [r(s_t, a_t) + α H(π(·|s_t))],
+is what the three losses below implement together ([18], eqs. 5, 7, 10 there):
+    V regresses to the soft value of the current policy:   E_a~π[Q(s, a) − α log π(a|s)]
+    Q regresses to the soft Bellman backup:                r + γ (1 − d) V'(s')
+    π minimises E_s[α log π(ã|s) − Q(s, ã)], ã = tanh(μ + σ ξ) (reparameterised),
+        which is eq. (6)'s objective, one state at a time: reward through Q, entropy as −log π.
+
+Pseudocode (sections as in ddpg.py and ppo.py):
+    for every env step:
+        a ~ π(·|s)                                                  # 5. act
+        store (s, a, r, s', terminated)                             # 6. train
+        if the buffer holds update_after transitions:
+            sample a batch B; ã ~ π(·|s) fresh
+            V: minimise ½ (V(s) − [Q(s, ã) − α log π(ã|s)])²          # 3. loss_v
+            Q: minimise ½ (Q(s, a) − [r + γ (1 − d) V'(s')])²          # 3. loss_q
+            π: minimise α log π(ã|s) − Q(s, ã)                        # 3. loss_pi
+            V' ← (1 − τ) V' + τ V                                     # 4. update
+        every eval_every steps: validate with a = tanh(μ(s)), log, checkpoint
+"""
+import time
+from dataclasses import asdict, dataclass
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+
+from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, ReplayBuffer,
+                          check_config, load_checkpoint, make_optimizer, mean_or_nan, mlp, param,
+                          restore_rngs, rng_states, save_checkpoint, seed_everything,
+                          soft_update, to_env_action, validate)
+
+ALGO = "sac"
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0     # keeps σ in a sane range (standard in SAC codes)
+
+
+# --- 1. Config -------------------------------------------------------------------------------
+@dataclass
+class SACConfig:
+    total_steps: int = param(20_000, "env steps of training (paper 4.3: 20K)")
+    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    hidden: tuple = param((500, 400), "hidden units of policy, Q and V (paper 4.2)")
+    lr_pi: float = param(1e-4, "policy learning rate (paper 4.2: as DDPG's actor)")
+    lr_q: float = param(1e-3, "soft Q learning rate (paper 4.2)")
+    lr_v: float = param(1e-3, "state-value V learning rate (paper 4.2: as DDPG's critic)")
+    inv_alpha: float = param(150.0, "1/α, the inverse entropy weight (paper 4.2: 150)")
+    batch_size: int = param(128, "minibatch size (paper 4.2)")
+    buffer_size: int = param(10_000, "replay buffer size (paper 4.2: 10K)")
+    gamma: float = param(0.99, "discount γ (authors' earlier code)")
+    tau: float = param(1e-3, "soft update of the V target, τ (as DDPG, authors' earlier code)")
+    update_after: int = param(300, "env steps before the first update (as DDPG)")
+    two_q: bool = param(False, "two soft Q networks, minimum in the V and π losses ([18])")
+    eval_every: int = param(500, "env steps between validations (paper 4.3)")
+    eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
+    optimizer: str = param("adam", "adam, sgd or adabound")
+    device: str = param("cpu", "torch device for the networks: cpu or cuda")
+
+    def __post_init__(self):
+        check_config(self, positive=("total_steps", "lr_pi", "lr_q", "lr_v", "inv_alpha",
+                                     "batch_size", "buffer_size", "tau", "eval_every",
+                                     "eval_episodes"),
+                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS})
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"SACConfig.batch_size ({self.batch_size}) must not exceed "
+                             f"buffer_size ({self.buffer_size})")
+
+    @property
+    def alpha(self):
+        return 1.0 / self.inv_alpha
+
+
+# --- 2. Networks -----------------------------------------------------------------------------
+class SquashedGaussianActor(nn.Module):
+    """π(a|s): a = tanh(u), u ~ N(μ(s), σ(s)²). Returns a ∈ (−1, 1)^act_dim and log π(a|s)."""
+
+    def __init__(self, obs_dim, act_dim, hidden):
+        super().__init__()
+        self.body = mlp([obs_dim, *hidden], nn.ReLU, nn.ReLU)
+        self.mu = nn.Linear(hidden[-1], act_dim)
+        self.log_std = nn.Linear(hidden[-1], act_dim)
+
+    def forward(self, o, deterministic=False):
+        h = self.body(o)
+        mu = self.mu(h)
+        std = self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+        u = mu if deterministic else mu + std * torch.randn_like(mu)   # reparameterised
+        return torch.tanh(u), squashed_log_prob(u, mu, std)
+
+
+# Change of variables for a = tanh(u):  log π(a|s) = log N(u; μ, σ) − Σ_i log(1 − tanh²(u_i))
+# Trap: without the correction, log π is that of u, not of the action actually taken.
+# log(1 − tanh²(u)) = 2 (log 2 − u − softplus(−2u)), a form that does not overflow.
+def squashed_log_prob(u, mu, std):
+    log_normal = torch.distributions.Normal(mu, std).log_prob(u).sum(-1)
+    log_det = (2 * (np.log(2) - u - nn.functional.softplus(-2 * u))).sum(-1)
+    return log_normal - log_det
+
+
+class QNet(nn.Module):
+    """Soft Q(s, a)."""
+
+    def __init__(self, obs_dim, act_dim, hidden):
+        super().__init__()
+        self.q = mlp([obs_dim + act_dim, *hidden, 1])
+
+    def forward(self, o, a):
+        return self.q(torch.cat([o, a], dim=-1)).squeeze(-1)
+
+
+class VNet(nn.Module):
+    """State value V(s)."""
+
+    def __init__(self, obs_dim, hidden):
+        super().__init__()
+        self.v = mlp([obs_dim, *hidden, 1])
+
+    def forward(self, o):
+        return self.v(o).squeeze(-1)
+
+
+# --- 3. Losses ---------------------------------------------------------------------------------
+def min_q(qs, o, a):
+    """Q(s, a), or the minimum over the Q networks when there are two."""
+    values = [q(o, a) for q in qs]
+    return values[0] if len(values) == 1 else torch.min(values[0], values[1])
+
+
+# [18] eq. 5: J_V = E_s[½ (V(s) − E_a~π[Q(s, a) − α log π(a|s)])²]
+def loss_v(v, qs, batch, a_new, logp_new, alpha):
+    with torch.no_grad():                      # the target is data for V
+        target = min_q(qs, batch["o"], a_new) - alpha * logp_new
+    return 0.5 * ((v(batch["o"]) - target) ** 2).mean()
+
+
+# [18] eq. 7-8: J_Q = E[½ (Q(s, a) − Q̂)²],  Q̂ = r + γ (1 − d) V'(s')
+def loss_q(qs, v_targ, batch, gamma):
+    with torch.no_grad():                      # trap: detach the target
+        backup = batch["r"] + gamma * (1 - batch["d"]) * v_targ(batch["o2"])
+    return sum(0.5 * ((q(batch["o"], batch["a"]) - backup) ** 2).mean() for q in qs)
+
+
+# [18] eq. 10 with eq. 11's reparameterisation:  J_π = E_s,ξ[α log π(ã|s) − Q(s, ã)]
+def loss_pi(qs, batch, a_new, logp_new, alpha):
+    return (alpha * logp_new - min_q(qs, batch["o"], a_new)).mean()
+
+
+# --- 4. Update -----------------------------------------------------------------------------------
+class SAC:
+    """Networks and optimizers of SAC with a V network, and one training step on a batch."""
+
+    def __init__(self, obs_dim, act_dim, cfg: SACConfig):
+        self.cfg = cfg
+        d = cfg.device
+        self.pi = SquashedGaussianActor(obs_dim, act_dim, cfg.hidden).to(d)
+        self.qs = nn.ModuleList([QNet(obs_dim, act_dim, cfg.hidden).to(d)
+                                 for _ in range(2 if cfg.two_q else 1)])
+        self.v = VNet(obs_dim, cfg.hidden).to(d)
+        self.v_targ = VNet(obs_dim, cfg.hidden).to(d)
+        self.v_targ.load_state_dict(self.v.state_dict())
+        for p in self.v_targ.parameters():
+            p.requires_grad_(False)            # V' moves only by soft_update
+        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi)
+        self.q_opt = make_optimizer(cfg.optimizer, self.qs.parameters(), cfg.lr_q)
+        self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v)
+
+    def update(self, batch):
+        cfg = self.cfg
+        # Critics first. Trap on torch 2.x: building the policy loss through Q, then
+        # stepping Q's optimizer, then calling backward on the policy loss fails ("modified
+        # by an inplace operation"). So V and Q are updated with a detached policy sample,
+        # and the policy loss is built afterwards, through the updated, frozen Q.
+        with torch.no_grad():
+            a_new, logp_new = self.pi(batch["o"])
+        self.v_opt.zero_grad()
+        l_v = loss_v(self.v, self.qs, batch, a_new, logp_new, cfg.alpha)
+        l_v.backward()
+        self.v_opt.step()
+        self.q_opt.zero_grad()
+        l_q = loss_q(self.qs, self.v_targ, batch, cfg.gamma)
+        l_q.backward()
+        self.q_opt.step()
+
+        for p in self.qs.parameters():
+            p.requires_grad_(False)
+        self.pi_opt.zero_grad()
+        a_new, logp_new = self.pi(batch["o"])          # reparameterised: gradients flow
+        l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
+        l_pi.backward()
+        self.pi_opt.step()
+        for p in self.qs.parameters():
+            p.requires_grad_(True)
+
+        soft_update(self.v_targ, self.v, cfg.tau)
+        return {"loss_q": l_q.item(), "loss_v": l_v.item(), "loss_pi": l_pi.item(),
+                "entropy": -logp_new.mean().item()}
+
+    # --- 5. Act ----------------------------------------------------------------------------------
+    @torch.no_grad()
+    def act(self, o, deterministic=False):
+        """a ~ π(·|s), or tanh(μ(s)) when deterministic (validation)."""
+        a, _ = self.pi(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device),
+                       deterministic)
+        return a.cpu().numpy()
+
+    def state_dict(self):
+        return {name: getattr(self, name).state_dict()
+                for name in ("pi", "qs", "v", "v_targ", "pi_opt", "q_opt", "v_opt")}
+
+    def load_state_dict(self, state):
+        for name, value in state.items():
+            getattr(self, name).load_state_dict(value)
+
+
+# --- 6. Train --------------------------------------------------------------------------------------
+def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
+    """Train SAC on env_fn() for cfg.total_steps env steps.
+
+    Arguments and return value as ddpg.train: run_dir for progress.csv and checkpoint.pt,
+    resume from run_dir, progress(step, row) after every env step; Ctrl-C saves a
+    checkpoint, then raises KeyboardInterrupt.
+    """
+    seed_everything(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    env, test_env = env_fn(), env_fn()
+    if not isinstance(env.action_space, gym.spaces.Box):
+        raise ValueError(f"SAC needs a Box action space, got {env.action_space}")
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    agent = SAC(obs_dim, act_dim, cfg)
+    buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
+    log, step, episodes, elapsed = ProgressLog(run_dir), 0, 0, 0.0
+
+    if resume:
+        state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
+        agent.load_state_dict(state["agent"])
+        buf.load_state_dict(state["buffer"])
+        restore_rngs(state["rngs"], rng)
+        step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
+
+    def checkpoint():
+        if run_dir is not None:
+            save_checkpoint(f"{run_dir}/{CHECKPOINT}", {
+                "algo": ALGO, "config": asdict(cfg), "step": step, "episodes": episodes,
+                "elapsed": elapsed + time.time() - start, "agent": agent.state_dict(),
+                "buffer": buf.state_dict(), "rngs": rng_states(rng)})
+
+    start = time.time()
+    env.action_space.seed(cfg.seed + step)
+    o, _ = env.reset(seed=cfg.seed + step)
+    ep_ret, train_returns, stats = 0.0, [], []
+    with DeferredInterrupt() as stop:
+        while step < cfg.total_steps:
+            a = agent.act(o)
+            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
+            # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
+            # episode was cut short, not ended: V'(s') still counts in the backup.
+            buf.store(o, a, r, o2, terminated)
+            o, ep_ret, step = o2, ep_ret + r, step + 1
+            if terminated or truncated:
+                train_returns.append(ep_ret)
+                o, _ = env.reset()
+                ep_ret, episodes = 0.0, episodes + 1
+
+            if buf.n >= cfg.update_after:
+                stats.append(agent.update(buf.sample(cfg.batch_size, rng)))
+
+            row = None
+            if step % cfg.eval_every == 0 or step == cfg.total_steps:
+                eval_return, eval_length = validate(test_env, lambda x: to_env_action(
+                    agent.act(x, deterministic=True), env.action_space), cfg.eval_episodes,
+                    cfg.seed + 10_000)
+                row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
+                       "train_return": mean_or_nan(train_returns), "episodes": episodes,
+                       **{k: mean_or_nan([s[k] for s in stats])
+                          for k in ("loss_q", "loss_v", "loss_pi", "entropy")},
+                       "time": elapsed + time.time() - start}
+                log.write(row)
+                checkpoint()
+                train_returns, stats = [], []
+            if progress is not None:
+                progress(step, row)
+            if stop.requested:
+                checkpoint()
+                raise KeyboardInterrupt
+    env.close()
+    test_env.close()
+    return log.rows

@@ -1,0 +1,145 @@
+"""The shared pieces: networks, soft update, replay buffer, AdaBound, checkpoints, configs."""
+import os
+import signal
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+
+from algos.common import (AdaBound, DeferredInterrupt, ReplayBuffer, load_checkpoint,
+                          make_optimizer, mlp, save_checkpoint, seed_everything, soft_update,
+                          to_env_action)
+from algos.ddpg import DDPGConfig
+from algos.ppo import PPOConfig
+from algos.sac import SACConfig
+
+
+def test_mlp_has_the_asked_layer_sizes():
+    net = mlp([6, 500, 400, 8])
+    linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+    assert [(l.in_features, l.out_features) for l in linears] == [(6, 500), (500, 400), (400, 8)]
+
+
+def test_soft_update_moves_the_target_a_fraction_tau_of_the_way():
+    source, target = torch.nn.Linear(3, 2), torch.nn.Linear(3, 2)
+    before = target.weight.detach().clone()
+    soft_update(target, source, tau=0.1)
+    np.testing.assert_allclose(target.weight.detach(), 0.9 * before + 0.1 * source.weight.detach(),
+                               rtol=1e-6)
+
+
+def test_actions_in_minus_one_one_map_onto_the_env_box():
+    space = gym.spaces.Box(np.array([-2.0, 0.0], np.float32), np.array([2.0, 10.0], np.float32))
+    np.testing.assert_allclose(to_env_action(np.array([-1.0, 1.0]), space), [-2.0, 10.0])
+    np.testing.assert_allclose(to_env_action(np.array([0.0, 0.0]), space), [0.0, 5.0])
+
+
+def test_replay_buffer_is_fifo_and_keeps_the_terminated_flag():
+    buf = ReplayBuffer(1, 1, size=3)
+    for i in range(5):
+        buf.store([i], [0], r=i, o2=[i + 1], d=(i == 4))
+    assert buf.n == 3
+    assert sorted(buf.r.tolist()) == [2.0, 3.0, 4.0]          # the two oldest are gone
+    assert buf.d[buf.r == 4].item() == 1.0
+
+
+def test_replay_buffer_state_round_trip():
+    buf, other = ReplayBuffer(2, 1, 4), ReplayBuffer(2, 1, 4)
+    buf.store([1, 2], [0.5], 1.0, [3, 4], False)
+    other.load_state_dict(buf.state_dict())
+    rng = np.random.default_rng(0)
+    assert other.n == 1 and torch.equal(other.sample(2, rng)["o"], buf.o[[0, 0]])
+
+
+def test_adabound_first_step_is_adams():
+    w1, w2 = torch.nn.Parameter(torch.tensor([1.0, -2.0])), torch.nn.Parameter(torch.tensor([1.0, -2.0]))
+    for w, opt in ((w1, AdaBound([w1], lr=1e-3)), (w2, torch.optim.Adam([w2], lr=1e-3))):
+        (w ** 2).sum().backward()
+        opt.step()
+    torch.testing.assert_close(w1, w2)
+
+
+def test_adabound_turns_into_sgd_with_the_final_learning_rate():
+    w = torch.nn.Parameter(torch.zeros(1))
+    opt = AdaBound([w], lr=1e-3, final_lr=0.05, gamma=1.0)      # γ = 1: bounds close fast
+    for _ in range(2000):
+        opt.zero_grad()
+        (3.0 * w).sum().backward()                             # constant gradient 3
+        before = w.item()
+        opt.step()
+    assert before - w.item() == pytest.approx(0.05 * 3.0, rel=0.01)
+
+
+def test_unknown_optimizer_raises():
+    with pytest.raises(ValueError, match="optimizer"):
+        make_optimizer("rmsprop", [torch.nn.Parameter(torch.zeros(1))], 1e-3)
+
+
+def test_seeding_makes_torch_and_numpy_repeat():
+    seed_everything(3)
+    first = (torch.rand(2), np.random.rand(2))
+    seed_everything(3)
+    second = (torch.rand(2), np.random.rand(2))
+    assert torch.equal(first[0], second[0]) and np.array_equal(first[1], second[1])
+
+
+def test_checkpoint_round_trip_leaves_no_temporary_file(tmp_path):
+    state = {"algo": "sac", "step": 7, "w": torch.arange(3.0)}
+    save_checkpoint(tmp_path / "checkpoint.pt", state)
+    save_checkpoint(tmp_path / "checkpoint.pt", {**state, "step": 8})     # replaced atomically
+    loaded = load_checkpoint(tmp_path / "checkpoint.pt", "sac")
+    assert loaded["step"] == 8 and torch.equal(loaded["w"], state["w"])
+    assert os.listdir(tmp_path) == ["checkpoint.pt"]
+
+
+class Arbitrary:
+    """Any class: unpickling it would run code of the file's choosing."""
+
+
+def test_a_checkpoint_with_pickled_objects_is_refused(tmp_path):
+    torch.save({"algo": "sac", "payload": Arbitrary()}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="cannot load"):
+        load_checkpoint(tmp_path / "bad.pt", "sac")
+
+
+def test_a_truncated_checkpoint_is_refused(tmp_path):
+    save_checkpoint(tmp_path / "c.pt", {"algo": "ddpg", "w": torch.zeros(1000)})
+    data = (tmp_path / "c.pt").read_bytes()
+    (tmp_path / "c.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match="cannot load"):
+        load_checkpoint(tmp_path / "c.pt", "ddpg")
+
+
+def test_a_checkpoint_of_another_algorithm_or_none_at_all_is_refused(tmp_path):
+    save_checkpoint(tmp_path / "c.pt", {"algo": "ppo"})
+    with pytest.raises(ValueError, match="'ppo', not 'sac'"):
+        load_checkpoint(tmp_path / "c.pt", "sac")
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / "missing.pt", "sac")
+
+
+@pytest.mark.parametrize("config, field, value", [
+    (DDPGConfig, "lr_pi", 0.0), (DDPGConfig, "gamma", 1.5), (DDPGConfig, "batch_size", -1),
+    (SACConfig, "inv_alpha", 0.0), (SACConfig, "tau", 2.0), (SACConfig, "optimizer", "nadam"),
+    (PPOConfig, "clip_eps", 0.0), (PPOConfig, "lam", -0.1), (PPOConfig, "rollout_steps", 0),
+])
+def test_invalid_config_values_raise_naming_the_field(config, field, value):
+    with pytest.raises(ValueError, match=field):
+        config(**{field: value})
+
+
+@pytest.mark.parametrize("config, kwargs", [(DDPGConfig, {"batch_size": 256, "buffer_size": 100}),
+                                            (SACConfig, {"batch_size": 256, "buffer_size": 100}),
+                                            (PPOConfig, {"minibatch_size": 512})])
+def test_a_batch_larger_than_its_source_raises(config, kwargs):
+    with pytest.raises(ValueError, match="must not exceed"):
+        config(**kwargs)
+
+
+def test_first_ctrl_c_is_deferred_and_the_second_interrupts():
+    with DeferredInterrupt() as stop:
+        os.kill(os.getpid(), signal.SIGINT)
+        assert stop.requested
+        with pytest.raises(KeyboardInterrupt):
+            os.kill(os.getpid(), signal.SIGINT)

@@ -1,0 +1,95 @@
+"""DDPG (paper 3.2, eq. 5): losses by hand, OU noise, targets, learning, determinism, resume."""
+import numpy as np
+import pytest
+import torch
+
+from algos.ddpg import DDPG, DDPGConfig, OUNoise, loss_pi, loss_q, train
+from tests.toy_env import PointToOrigin
+
+SMALL = dict(hidden=(64, 64), tau=0.005, eval_episodes=5)
+
+
+class LinearQ(torch.nn.Module):
+    """Q(s, a) = Σ s + 2 Σ a: simple enough to compute a loss by hand."""
+
+    def forward(self, o, a):
+        return o.sum(-1) + 2 * a.sum(-1)
+
+
+class HalfActor(torch.nn.Module):
+    """μ(s) = s / 2."""
+
+    def forward(self, o):
+        return 0.5 * o
+
+
+def batch():
+    return {"o": torch.tensor([[1.0], [2.0]]), "a": torch.tensor([[0.5], [-1.0]]),
+            "r": torch.tensor([1.0, 0.0]), "o2": torch.tensor([[2.0], [4.0]]),
+            "d": torch.tensor([0.0, 1.0])}
+
+
+def test_critic_loss_is_the_td_error_squared_by_hand():
+    # y = r + γ (1 − d) Q'(s', μ'(s')): sample 1: 1 + 0.9 (2 + 2·1) = 4.6; sample 2: 0 (done)
+    # Q(s, a): 1 + 1 = 2 and 2 − 2 = 0  →  L = ((2 − 4.6)² + (0 − 0)²) / 2 = 3.38
+    l, _ = loss_q(HalfActor(), LinearQ(), LinearQ(), batch(), gamma=0.9)
+    assert l.item() == pytest.approx(3.38)
+
+
+def test_actor_loss_is_minus_the_mean_q_of_the_actor_s_action():
+    # −mean(Q(s, μ(s))) = −mean(1 + 2·0.5, 2 + 2·1) = −3
+    assert loss_pi(HalfActor(), LinearQ(), batch()).item() == pytest.approx(-3.0)
+
+
+def test_ou_noise_reverts_to_its_mean():
+    noise = OUNoise(1, mu=0.0, theta=0.15, sigma=0.0, dt=1.0, rng=np.random.default_rng(0))
+    noise.x[:] = 1.0
+    values = [noise()[0] for _ in range(10)]
+    np.testing.assert_allclose(values, 0.85 ** np.arange(1, 11))
+
+
+def test_ou_noise_stationary_std_is_the_discretisation_s():
+    noise = OUNoise(1, mu=0.0, theta=0.15, sigma=0.2, dt=1.0, rng=np.random.default_rng(0))
+    samples = np.array([noise()[0] for _ in range(200_000)])
+    assert samples.std() == pytest.approx(0.2 / np.sqrt(2 * 0.15 - 0.15 ** 2), rel=0.03)
+
+
+def test_ou_reset_returns_the_state_to_mu():
+    noise = OUNoise(3, mu=0.1, theta=0.15, sigma=0.2, dt=1.0, rng=np.random.default_rng(0))
+    for _ in range(5):
+        noise()
+    noise.reset()
+    np.testing.assert_array_equal(noise.x, 0.1)
+
+
+def test_one_update_trains_the_networks_and_moves_the_targets_by_tau_only():
+    cfg = DDPGConfig(hidden=(8, 8), tau=0.1)
+    agent = DDPG(1, 1, cfg)
+    targ_before = [p.clone() for p in agent.critic_targ.parameters()]
+    critic_before = [p.clone() for p in agent.critic.parameters()]
+    agent.update(batch())
+    for t0, t1, c1 in zip(targ_before, agent.critic_targ.parameters(), agent.critic.parameters()):
+        assert t1.grad is None                               # no gradient reaches a target
+        torch.testing.assert_close(t1, 0.9 * t0 + 0.1 * c1)
+    assert any(not torch.equal(c0, c1) for c0, c1 in zip(critic_before, agent.critic.parameters()))
+
+
+def test_ddpg_learns_the_toy_task():
+    rows = train(PointToOrigin, DDPGConfig(total_steps=2000, eval_every=500, **SMALL))
+    assert rows[-1]["eval_return"] > -25.0          # random policy: about -60, zero: -45
+
+
+def test_same_seed_gives_identical_losses_and_returns():
+    cfg = DDPGConfig(total_steps=600, eval_every=300, update_after=100, **SMALL)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "time"} for r in rows]
+    assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
+
+
+def test_resume_continues_from_the_checkpoint_and_appends(tmp_path):
+    cfg = DDPGConfig(total_steps=400, eval_every=200, update_after=100, **SMALL)
+    train(PointToOrigin, cfg, run_dir=tmp_path)
+    longer = DDPGConfig(total_steps=600, eval_every=200, update_after=100, **SMALL)
+    rows = train(PointToOrigin, longer, run_dir=tmp_path, resume=True)
+    assert [r["step"] for r in rows] == [600]
+    lines = (tmp_path / "progress.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in lines] == ["step", "200", "400", "600"]

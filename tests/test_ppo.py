@@ -1,0 +1,91 @@
+"""PPO (paper 3.4, eq. 7): GAE by hand, the clip's vanishing gradient, learning, resume."""
+import numpy as np
+import pytest
+import torch
+
+from algos.ppo import PPO, PPOConfig, Rollout, gae, loss_pi, loss_v, train
+from tests.toy_env import PointToOrigin
+
+
+def test_gae_by_hand_with_a_termination_and_a_truncation():
+    # Five steps: an episode that terminates at t = 1, one truncated at t = 3, and one
+    # still running at t = 4 (the rollout ends there). γ = 0.5, λ = 0.5.
+    r = np.array([1.0, 2.0, 0.0, 1.0, 3.0])
+    v = np.array([0.5, 1.0, 0.0, 2.0, 1.0])
+    v_next = np.array([1.0, 9.0, 2.0, 4.0, 2.0])          # V(s_{t+1}); 9 is never used
+    terminated = np.array([0.0, 1.0, 0.0, 0.0, 0.0])
+    ended = np.array([0.0, 1.0, 0.0, 1.0, 0.0])
+    g, lam = 0.5, 0.5
+    delta = [1 + g * 1 - 0.5,      # 1.0
+             2 - 1.0,              # terminated: no bootstrap → 1.0
+             0 + g * 2 - 0.0,      # 1.0
+             1 + g * 4 - 2.0,      # truncated: bootstrap from the real last state → 1.0
+             3 + g * 2 - 1.0]      # rollout end: bootstrap → 3.0
+    a4 = delta[4]
+    a3 = delta[3]                          # the episode ended: nothing flows back from t = 4
+    a2 = delta[2] + g * lam * a3
+    a1 = delta[1]
+    a0 = delta[0] + g * lam * a1
+    np.testing.assert_allclose(gae(r, v, v_next, terminated, ended, g, lam), [a0, a1, a2, a3, a4])
+
+
+def clip_gradient(ratio, adv, eps=0.2):
+    logp = torch.log(torch.tensor([ratio])).requires_grad_(True)
+    loss_pi(logp, torch.zeros(1), torch.tensor([adv]), eps).backward()
+    return logp.grad.item()
+
+
+@pytest.mark.parametrize("ratio, adv", [(1.5, 1.0), (0.5, -1.0)])
+def test_clipped_objective_has_no_gradient_where_the_clip_is_active(ratio, adv):
+    assert clip_gradient(ratio, adv) == 0.0
+
+
+@pytest.mark.parametrize("ratio, adv", [(1.1, 1.0), (0.9, -1.0), (0.5, 1.0), (1.5, -1.0)])
+def test_clipped_objective_keeps_its_gradient_elsewhere(ratio, adv):
+    # Inside the clip range, and outside it on the side that undoes a bad step.
+    assert clip_gradient(ratio, adv) == pytest.approx(-ratio * adv)
+
+
+def test_clipped_objective_value_by_hand():
+    logp = torch.log(torch.tensor([1.5, 0.5, 1.0]))
+    adv = torch.tensor([1.0, -2.0, 3.0])
+    # min(1.5·1, 1.2·1) = 1.2; min(0.5·(−2), 0.8·(−2)) = −1.6; min(3, 3) = 3 → −mean = −0.8667
+    assert loss_pi(logp, torch.zeros(3), adv, 0.2).item() == pytest.approx(-(1.2 - 1.6 + 3) / 3)
+
+
+def test_value_loss_is_the_mean_squared_error():
+    assert loss_v(torch.tensor([1.0, 2.0]), torch.tensor([0.0, 4.0])).item() == pytest.approx(2.5)
+
+
+def test_the_rollout_is_discarded_after_an_update():
+    cfg = PPOConfig(rollout_steps=64, minibatch_size=32, epochs=2)
+    agent, rollout = PPO(4, 2, cfg), Rollout(4, 2, 64)
+    rng = np.random.default_rng(0)
+    for _ in range(64):
+        o = rng.normal(size=4)
+        a, logp = agent.act(o)
+        rollout.store(o, a, rng.normal(), rng.normal(size=4), False, False, logp)
+    stats = agent.update(rollout, rng)
+    assert rollout.n == 0 and not rollout.full()
+    assert stats["kl"] >= 0.0
+
+
+def test_ppo_learns_the_toy_task():
+    rows = train(PointToOrigin, PPOConfig(total_steps=6000, eval_every=1000, eval_episodes=5))
+    assert rows[-1]["eval_return"] > -25.0          # random policy: about -60, zero: -45
+
+
+def test_same_seed_gives_identical_losses_and_returns():
+    cfg = PPOConfig(total_steps=600, eval_every=300, epochs=3)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "time"} for r in rows]
+    assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
+
+
+def test_resume_keeps_the_partial_rollout(tmp_path):
+    cfg = PPOConfig(total_steps=300, eval_every=300, epochs=2)            # 300 = 256 + 44
+    train(PointToOrigin, cfg, run_dir=tmp_path)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert state["step"] == 300 and state["rollout"]["n"] == 44
+    rows = train(PointToOrigin, PPOConfig(total_steps=600, eval_every=300, epochs=2),
+                 run_dir=tmp_path, resume=True)
+    assert [r["step"] for r in rows] == [600]

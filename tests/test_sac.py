@@ -1,0 +1,121 @@
+"""SAC with a V network ([18], paper 3.3): the squash correction, losses by hand, one full
+update on CPU, learning, determinism, resume."""
+import numpy as np
+import pytest
+import torch
+
+from algos.sac import SAC, SACConfig, loss_pi, loss_q, loss_v, squashed_log_prob, train
+from tests.toy_env import PointToOrigin
+
+SMALL = dict(hidden=(64, 64), tau=0.005, inv_alpha=20.0, eval_episodes=5)
+
+
+def test_squashed_log_prob_is_the_change_of_variables_formula():
+    # a = tanh(u): p_a(a) = p_u(u) / |da/du|, with da/du measured by finite differences.
+    mu, std = torch.tensor([0.3, -1.0]), torch.tensor([0.5, 2.0])
+    u = torch.tensor([0.7, -2.5], dtype=torch.float64)
+    h = 1e-6
+    dadu = (torch.tanh(u + h) - torch.tanh(u - h)) / (2 * h)
+    log_pu = torch.distributions.Normal(mu.double(), std.double()).log_prob(u).sum()
+    expected = log_pu - torch.log(dadu).sum()
+    assert squashed_log_prob(u, mu.double(), std.double()).item() == pytest.approx(expected.item(),
+                                                                                   rel=1e-6)
+
+
+def test_squashed_log_prob_stays_finite_far_in_the_tails():
+    u = torch.tensor([30.0, -30.0])
+    assert torch.isfinite(squashed_log_prob(u, torch.zeros(2), torch.ones(2)))
+
+
+class SumQ(torch.nn.Module):
+    def forward(self, o, a):
+        return o.sum(-1) + a.sum(-1)
+
+
+class ConstV(torch.nn.Module):
+    def __init__(self, c):
+        super().__init__()
+        self.c = c
+
+    def forward(self, o):
+        return torch.full(o.shape[:1], self.c)
+
+
+BATCH = {"o": torch.tensor([[1.0], [2.0]]), "a": torch.tensor([[0.5], [-0.5]]),
+         "r": torch.tensor([1.0, 2.0]), "o2": torch.zeros(2, 1), "d": torch.tensor([0.0, 1.0])}
+A_NEW, LOGP_NEW = torch.tensor([[0.2], [0.4]]), torch.tensor([-1.0, 0.5])
+
+
+def test_v_loss_regresses_to_q_minus_alpha_log_pi_by_hand():
+    # targets: Q(s, ã) − α log π = (1.2 + 0.1, 2.4 − 0.05) = (1.3, 2.35) with α = 0.1
+    # V = 1 everywhere → ½ mean((1 − 1.3)², (1 − 2.35)²) = ½ (0.09 + 1.8225) / 2
+    l = loss_v(ConstV(1.0), [SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    assert l.item() == pytest.approx(0.5 * (0.09 + 1.8225) / 2)
+
+
+def test_q_loss_regresses_to_the_soft_bellman_backup_by_hand():
+    # backup = r + γ (1 − d) V'(s') = (1 + 0.9·3, 2) = (3.7, 2); Q(s, a) = (1.5, 1.5)
+    l = loss_q([SumQ()], ConstV(3.0), BATCH, gamma=0.9)
+    assert l.item() == pytest.approx(0.5 * ((1.5 - 3.7) ** 2 + (1.5 - 2.0) ** 2) / 2)
+
+
+def test_policy_loss_is_alpha_log_pi_minus_q_by_hand():
+    # mean(α log π − Q(s, ã)) = mean(−0.1 − 1.2, 0.05 − 2.4)
+    l = loss_pi([SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    assert l.item() == pytest.approx(np.mean([-1.3, -2.35]))
+
+
+def test_two_q_networks_take_the_minimum():
+    class Plus(torch.nn.Module):
+        def forward(self, o, a):
+            return SumQ()(o, a) + 1.0
+    one = loss_pi([SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    two = loss_pi([Plus(), SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    assert two.item() == pytest.approx(one.item())
+
+
+@pytest.mark.parametrize("two_q", [False, True])
+def test_one_full_update_runs_on_cpu_and_moves_only_what_it_should(two_q):
+    # The paper's sizes; this is the update that fails on torch 2.x when ordered badly.
+    cfg = SACConfig(two_q=two_q, tau=0.1)
+    agent = SAC(6, 8, cfg)
+    rng = torch.Generator().manual_seed(0)
+    batch = {"o": torch.randn(128, 6, generator=rng), "a": torch.rand(128, 8, generator=rng) * 2 - 1,
+             "r": torch.randn(128, generator=rng), "o2": torch.randn(128, 6, generator=rng),
+             "d": torch.zeros(128)}
+    before = {k: [p.clone() for p in getattr(agent, k).parameters()] for k in ("pi", "qs", "v", "v_targ")}
+    stats = agent.update(batch)
+    assert all(np.isfinite(v) for v in stats.values())
+    for name in ("pi", "qs", "v"):
+        assert any(not torch.equal(b, p) for b, p in zip(before[name], getattr(agent, name).parameters()))
+    for b, p, v in zip(before["v_targ"], agent.v_targ.parameters(), agent.v.parameters()):
+        assert p.grad is None
+        torch.testing.assert_close(p, 0.9 * b + 0.1 * v)
+
+
+def test_deterministic_action_is_tanh_of_the_mean():
+    agent = SAC(2, 1, SACConfig(hidden=(8,)))
+    o = np.array([0.3, -0.2], dtype=np.float32)
+    h = agent.pi.body(torch.as_tensor(o))
+    assert agent.act(o, deterministic=True) == pytest.approx(torch.tanh(agent.pi.mu(h)).detach().numpy())
+
+
+def test_sac_learns_the_toy_task():
+    rows = train(PointToOrigin, SACConfig(total_steps=2000, eval_every=500, **SMALL))
+    assert rows[-1]["eval_return"] > -25.0          # random policy: about -60, zero: -45
+
+
+def test_same_seed_gives_identical_losses_and_returns():
+    cfg = SACConfig(total_steps=500, eval_every=250, update_after=100, **SMALL)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "time"} for r in rows]
+    assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
+
+
+def test_resume_restores_networks_buffer_and_step(tmp_path):
+    cfg = SACConfig(total_steps=300, eval_every=150, update_after=100, **SMALL)
+    train(PointToOrigin, cfg, run_dir=tmp_path)
+    rows = train(PointToOrigin, SACConfig(total_steps=450, eval_every=150, update_after=100, **SMALL),
+                 run_dir=tmp_path, resume=True)
+    assert [r["step"] for r in rows] == [450]
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    assert state["step"] == 450 and state["buffer"]["n"] == 450

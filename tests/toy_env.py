@@ -1,0 +1,36 @@
+"""A tiny continuous-control task for the algorithm tests: steer a point to the origin.
+
+obs = (x, v) in the plane, action = acceleration in [-2, 2]^2 (a Box that is not [-1, 1],
+so that action scaling is exercised), reward = -|x|^2 - 0.01 |a|^2 per step, 30 steps
+an episode (truncation, never termination, unless the point leaves the box |x| > 3).
+A random policy scores about -80; a good one about -10.
+"""
+import gymnasium as gym
+import numpy as np
+
+
+class PointToOrigin(gym.Env):
+    def __init__(self, max_steps=30, dt=0.1):
+        self.observation_space = gym.spaces.Box(-10.0, 10.0, shape=(4,), dtype=np.float32)
+        self.action_space = gym.spaces.Box(-2.0, 2.0, shape=(2,), dtype=np.float32)
+        self.max_steps, self.dt = max_steps, dt
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self.x = self.np_random.uniform(-1.5, 1.5, 2)
+        self.v = np.zeros(2)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action):
+        a = np.clip(action, -2.0, 2.0)
+        self.v = self.v + a * self.dt
+        self.x = self.x + self.v * self.dt
+        self.t += 1
+        reward = -float(self.x @ self.x) - 0.01 * float(a @ a)
+        terminated = bool(np.abs(self.x).max() > 3.0)
+        truncated = self.t >= self.max_steps
+        return self._obs(), reward - (10.0 if terminated else 0.0), terminated, truncated, {}
+
+    def _obs(self):
+        return np.clip(np.concatenate([self.x, self.v]), -10, 10).astype(np.float32)
