@@ -174,6 +174,10 @@ class DDPG:
         a = self.actor(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)).cpu().numpy()
         return a if noise is None else np.clip(a + noise, -1.0, 1.0)
 
+    def policy(self, o):
+        """The deterministic policy, for validation and evaluation: μ(s)."""
+        return self.act(o)
+
     def state_dict(self):
         return {name: getattr(self, name).state_dict()
                 for name in ("actor", "critic", "actor_targ", "critic_targ", "pi_opt", "q_opt")}
@@ -246,7 +250,7 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
             row = None
             if step % cfg.eval_every == 0 or step == cfg.total_steps:
                 eval_return, eval_length = validate(test_env, lambda x: to_env_action(
-                    agent.act(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
+                    agent.policy(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
                 row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
                        "train_return": mean_or_nan(train_returns), "episodes": episodes,
                        **{k: mean_or_nan([s[k] for s in stats]) for k in ("loss_q", "loss_pi", "q_mean")},

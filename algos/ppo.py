@@ -168,8 +168,8 @@ class PPO:
         adv = gae(rollout.r, v_old, v_next, rollout.terminated, rollout.ended, cfg.gamma, cfg.lam)
         adv, ret = tensor(adv), tensor(adv + v_old)
 
-        stats = {"loss_pi": [], "loss_v": [], "kl": [], "clip_frac": []}
-        for _ in range(cfg.epochs):
+        losses, last_epoch = [], []
+        for epoch in range(cfg.epochs):
             order = rng.permutation(rollout.n)
             for start in range(0, rollout.n, cfg.minibatch_size):
                 idx = torch.as_tensor(order[start:start + cfg.minibatch_size])
@@ -185,15 +185,17 @@ class PPO:
                 l_v = loss_v(self.v(o[idx]), ret[idx])
                 l_v.backward()
                 self.v_opt.step()
-                with torch.no_grad():
-                    log_ratio = logp - logp_old[idx]
-                    stats["kl"].append((log_ratio.exp() - 1 - log_ratio).mean().item())
-                    stats["clip_frac"].append(((log_ratio.exp() - 1).abs() > cfg.clip_eps)
-                                              .float().mean().item())
-                stats["loss_pi"].append(l_pi.item())
-                stats["loss_v"].append(l_v.item())
+                losses.append(torch.stack([l_pi.detach(), l_v.detach()]))
+                if epoch == cfg.epochs - 1:
+                    last_epoch.append((logp.detach() - logp_old[idx]))
         rollout.n = 0                           # on-policy: the rollout is used once
-        return {**{k: float(np.mean(v)) for k, v in stats.items()},
+        # Diagnostics of the last epoch: how far the policy moved from π_old (KL estimate
+        # E[r − 1 − log r]) and the fraction of samples outside the clip range.
+        log_ratio = torch.cat(last_epoch)
+        l_pi_mean, l_v_mean = torch.stack(losses).mean(0).tolist()
+        return {"loss_pi": l_pi_mean, "loss_v": l_v_mean,
+                "kl": (log_ratio.exp() - 1 - log_ratio).mean().item(),
+                "clip_frac": ((log_ratio.exp() - 1).abs() > cfg.clip_eps).float().mean().item(),
                 "std": self.pi.log_std.exp().mean().item()}
 
     # --- 5. Act ----------------------------------------------------------------------------------
@@ -206,6 +208,10 @@ class PPO:
         dist = self.pi.distribution(o)
         a = dist.sample()
         return a.cpu().numpy(), dist.log_prob(a).sum(-1).item()
+
+    def policy(self, o):
+        """The deterministic policy, for validation and evaluation: μ(s), clipped to [−1, 1]."""
+        return np.clip(self.act(o, deterministic=True)[0], -1.0, 1.0)
 
     def state_dict(self):
         return {name: getattr(self, name).state_dict() for name in ("pi", "v", "pi_opt", "v_opt")}
@@ -273,9 +279,8 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
 
             row = None
             if step % cfg.eval_every == 0 or step == cfg.total_steps:
-                eval_return, eval_length = validate(test_env, lambda x: env_action(
-                    agent.act(x, deterministic=True)[0], env.action_space), cfg.eval_episodes,
-                    cfg.seed + 10_000)
+                eval_return, eval_length = validate(test_env, lambda x: to_env_action(
+                    agent.policy(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
                 row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
                        "train_return": mean_or_nan(train_returns), "episodes": episodes,
                        **{k: mean_or_nan([s[k] for s in stats])

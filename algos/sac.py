@@ -23,7 +23,7 @@ Pseudocode (sections as in ddpg.py and ppo.py):
         a ~ π(·|s)                                                  # 5. act
         store (s, a, r, s', terminated)                             # 6. train
         if the buffer holds update_after transitions:
-            sample a batch B; ã ~ π(·|s) fresh
+            sample a batch B; ã ~ π(·|s), one reparameterised sample
             V: minimise ½ (V(s) − [Q(s, ã) − α log π(ã|s)])²          # 3. loss_v
             Q: minimise ½ (Q(s, a) − [r + γ (1 − d) V'(s')])²          # 3. loss_q
             π: minimise α log π(ã|s) − Q(s, ã)                        # 3. loss_pi
@@ -178,14 +178,16 @@ class SAC:
 
     def update(self, batch):
         cfg = self.cfg
+        # One reparameterised sample ã ~ π(·|s) serves all three losses: detached for the
+        # V target, with its graph for the policy loss.
+        a_new, logp_new = self.pi(batch["o"])
+
         # Critics first. Trap on torch 2.x: building the policy loss through Q, then
         # stepping Q's optimizer, then calling backward on the policy loss fails ("modified
-        # by an inplace operation"). So V and Q are updated with a detached policy sample,
-        # and the policy loss is built afterwards, through the updated, frozen Q.
-        with torch.no_grad():
-            a_new, logp_new = self.pi(batch["o"])
+        # by an inplace operation"). So V and Q are stepped first, and the policy loss is
+        # built afterwards, through the updated Q, whose parameters are frozen for it.
         self.v_opt.zero_grad()
-        l_v = loss_v(self.v, self.qs, batch, a_new, logp_new, cfg.alpha)
+        l_v = loss_v(self.v, self.qs, batch, a_new.detach(), logp_new.detach(), cfg.alpha)
         l_v.backward()
         self.v_opt.step()
         self.q_opt.zero_grad()
@@ -196,7 +198,6 @@ class SAC:
         for p in self.qs.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
-        a_new, logp_new = self.pi(batch["o"])          # reparameterised: gradients flow
         l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
         l_pi.backward()
         self.pi_opt.step()
@@ -214,6 +215,10 @@ class SAC:
         a, _ = self.pi(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device),
                        deterministic)
         return a.cpu().numpy()
+
+    def policy(self, o):
+        """The deterministic policy, for validation and evaluation: tanh(μ(s))."""
+        return self.act(o, deterministic=True)
 
     def state_dict(self):
         return {name: getattr(self, name).state_dict()
@@ -279,8 +284,7 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
             row = None
             if step % cfg.eval_every == 0 or step == cfg.total_steps:
                 eval_return, eval_length = validate(test_env, lambda x: to_env_action(
-                    agent.act(x, deterministic=True), env.action_space), cfg.eval_episodes,
-                    cfg.seed + 10_000)
+                    agent.policy(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
                 row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
                        "train_return": mean_or_nan(train_returns), "episodes": episodes,
                        **{k: mean_or_nan([s[k] for s in stats])

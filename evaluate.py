@@ -1,0 +1,286 @@
+"""Roll out trained policies, record them, and draw the paper's figures.
+
+    python evaluate.py RUN_DIR                          # its deterministic policy, its env
+    python evaluate.py RUN_DIR --env Laelaps-VaryingRamp-v0 --episodes 5
+    python evaluate.py --policy neutral --env Laelaps-Ramp10-v0      # the baseline row
+    python evaluate.py RUN_DIR --video sac.gif          # an animated GIF, headless
+    python evaluate.py RUN_DIR --gui                    # watch it in the PyBullet window
+    python evaluate.py --interactive                    # drive the toe centres by hand
+
+Figures, each from real runs (`RUNS` are run folders; curves are grouped by algorithm):
+    python evaluate.py RUNS --fig5a fig5a.png           # learning curves, mean and 95 % band
+    python evaluate.py RUNS --fig5b fig5b.png           # CoM paths on the varying ramp
+    python evaluate.py RUN_DIR --fig6 fig6              # long ramp: fig6a.png and fig6b.png
+"""
+import argparse
+import json
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import envs
+import plots
+from algos import ALGOS
+from algos.common import CHECKPOINT, load_checkpoint, to_env_action
+from envs.laelaps_env import X_C_RANGE, Y_C_RANGE, LaelapsEnv
+
+SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
+RH = 3                    # the right hind leg, in the order LF, RF, LH, RH
+
+
+class UsageError(Exception):
+    """Bad input, found before any work starts: printed as one line, exit status 2."""
+
+
+# --- Policies -----------------------------------------------------------------------------------
+def load_policy(run_dir):
+    """The deterministic policy of a run, as a function obs -> env action, and its settings."""
+    run_dir = Path(run_dir)
+    try:
+        settings = json.loads((run_dir / "config.json").read_text())
+        state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"])
+    except (OSError, ValueError, KeyError) as err:
+        raise UsageError(f"cannot read run {run_dir}: {err}") from None
+    config_class, agent_class, _ = ALGOS[settings["algo"]]
+    config = dict(state["config"], hidden=tuple(state["config"]["hidden"]), device="cpu")
+    env = gym.make(settings["env"])
+    agent = agent_class(env.observation_space.shape[0], env.action_space.shape[0],
+                        config_class(**config))
+    agent.load_state_dict(state["agent"])
+    space = env.action_space
+    env.close()
+    return (lambda o: to_env_action(agent.policy(o), space)), settings
+
+
+def neutral_policy(env_id):
+    """The neutral constant action: every toe centre in the middle of its range."""
+    space = gym.make(env_id).action_space
+    middle = ((space.low + space.high) / 2).astype(space.dtype)
+    return lambda o: middle
+
+
+# --- Rollouts -------------------------------------------------------------------------------------
+def is_laelaps(env_id):
+    return env_id in envs.ENV_IDS
+
+
+def rollout(env, policy, seed, frames=None):
+    """One episode; returns its summary and, for Laelaps, the sampled trajectory."""
+    o, info = env.reset(seed=seed)
+    ret, steps, done, samples = 0.0, 0, False, defaultdict(list)
+    while not done:
+        o, r, terminated, truncated, info = env.step(policy(o))
+        ret, steps, done = ret + r, steps + 1, terminated or truncated
+        for key, value in info.get("samples", {}).items():
+            samples[key].append(value)
+        if frames is not None:
+            frames.append(env.render())
+    summary = {"return": ret, "steps": steps,
+               "distance": info.get("distance", float("nan")),
+               "reached_goal": info.get("reached_goal", False),
+               "ended_by": info.get("termination_reason") or ("time limit" if truncated else "-")}
+    return summary, {key: np.concatenate(value) for key, value in samples.items()}
+
+
+def make_env(env_id, **kwargs):
+    if is_laelaps(env_id):
+        return gym.make(env_id, sample_every=SAMPLE_EVERY, **kwargs)
+    return gym.make(env_id, **kwargs)
+
+
+def evaluate(policy, env_id, episodes, seed, video=None, gui=False):
+    """Print one line per episode and a mean; write the first episode as a video if asked."""
+    kwargs = {"render_mode": "human"} if gui else {"render_mode": "rgb_array"} if video else {}
+    env = make_env(env_id, **kwargs)
+    results = []
+    print(f"{env_id}: {episodes} episode(s)")
+    print("episode  seed    return  distance [m]  goal   steps  ended by")
+    for k in range(episodes):
+        frames = [] if (video and k == 0) else None
+        summary, _ = rollout(env, policy, seed + k, frames)
+        results.append(summary)
+        print(f"{k:7d}  {seed + k:4d}  {summary['return']:8.3f}  {summary['distance']:12.3f}  "
+              f"{'yes' if summary['reached_goal'] else 'no':5s}  {summary['steps']:5d}  "
+              f"{summary['ended_by']}")
+        if frames is not None:
+            write_video(frames, video)
+            print(f"video of episode 0: {video}")
+    env.close()
+    mean = np.mean([r["return"] for r in results])
+    goals = sum(r["reached_goal"] for r in results)
+    print(f"mean return {mean:.3f}; reached the goal {goals}/{episodes}")
+    return results
+
+
+def write_video(frames, path):
+    """An animated GIF, one frame per env step (1 s simulated), played at 10 frames/s.
+
+    Pillow writes it; it comes with matplotlib, so no video codec or ffmpeg is needed.
+    """
+    from PIL import Image
+    images = [Image.fromarray(frame) for frame in frames]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=100, loop=0)
+
+
+# --- Figures ---------------------------------------------------------------------------------
+def group_by_algo(run_dirs):
+    groups = defaultdict(list)
+    for run_dir in run_dirs:
+        settings = json.loads((Path(run_dir) / "config.json").read_text())
+        groups[settings["algo"]].append(run_dir)
+    return dict(sorted(groups.items()))
+
+
+def fig5b(run_dirs, path, env_id, seed):
+    """CoM path of each run's policy on the varying ramp (or another scenario)."""
+    env = make_env(env_id)
+    paths = {}
+    for run_dir in run_dirs:
+        policy, settings = load_policy(run_dir)
+        summary, samples = rollout(env, policy, seed)
+        label = (f"{settings['algo']} s{settings['config']['seed']}"
+                 f" ({'top' if summary['reached_goal'] else summary['ended_by']})")
+        paths[label] = samples["com"]
+        print(f"{label}: distance {summary['distance']:.2f} m, return {summary['return']:.3f}")
+    scenario = env.unwrapped.scenario
+    env.close()
+    x = np.linspace(-0.5, scenario.profile()[-1, 0] + 1.0, 300)
+    plots.com_paths(paths, path, terrain=(x, np.array([scenario.height(v) for v in x])),
+                    title=f"CoM path on {env_id}")
+
+
+def fig6(run_dir, prefix, env_id, seed):
+    """Roll and yaw (Fig. 6a) and the right hind leg's torques (Fig. 6b) on the long ramp."""
+    policy, settings = load_policy(run_dir)
+    env = make_env(env_id)
+    summary, samples = rollout(env, policy, seed)
+    env.close()
+    name = f"{settings['algo']} s{settings['config']['seed']} on {env_id}"
+    plots.roll_and_yaw(samples["t"], samples["rpy"], f"{prefix}a.png", title=f"Roll and yaw: {name}")
+    tau = samples["motor_torques"]
+    plots.leg_torques(samples["t"], tau[:, 2 * RH], tau[:, 2 * RH + 1], f"{prefix}b.png",
+                      title=f"Right hind leg: {name}")
+    print(f"{name}: distance {summary['distance']:.2f} m, ended by {summary['ended_by']}; "
+          f"max |roll| {np.abs(samples['rpy'][:, 0]).max():.3f}, max |yaw| "
+          f"{np.abs(samples['rpy'][:, 2]).max():.3f} rad; max |RH torque| "
+          f"{np.abs(tau[:, 2 * RH:2 * RH + 2]).max():.1f} Nm")
+
+
+# --- Driving by hand -------------------------------------------------------------------------------
+def centres_to_action(x_c, y_c):
+    """The action that puts the four ellipse centres at (x_c, y_c): inverse of the env's map."""
+    x_mid, x_half = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
+    y_mid, y_half = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
+    a = np.stack([(np.asarray(x_c) - x_mid) / x_half, (np.asarray(y_c) - y_mid) / y_half], axis=1)
+    return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
+
+
+def interactive(env_id, seed):
+    """The PyBullet GUI with one slider per toe centre; each step reads the sliders."""
+    import pybullet as p
+    env = LaelapsEnv(gym.spec(env_id).kwargs["scenario"], render_mode="human")
+    client = env.robot.client
+    sliders = [(p.addUserDebugParameter(f"{leg} x_c", *X_C_RANGE, 0.0, physicsClientId=client),
+                p.addUserDebugParameter(f"{leg} y_c", *Y_C_RANGE, np.mean(Y_C_RANGE),
+                                        physicsClientId=client))
+               for leg in ("LF", "RF", "LH", "RH")]
+    env.reset(seed=seed)
+    print("move the sliders; close the window or press Ctrl-C to stop")
+    try:
+        while p.isConnected(client):
+            values = np.array([[p.readUserDebugParameter(s, physicsClientId=client) for s in pair]
+                               for pair in sliders])
+            _, r, terminated, truncated, info = env.step(centres_to_action(values[:, 0], values[:, 1]))
+            print(f"reward {r:+.3f}  distance {info['distance']:.2f} m  "
+                  f"rpy {np.round(info['rpy'], 3)}", flush=True)
+            if terminated or truncated:
+                print(f"episode ended: {info['termination_reason'] or 'time limit'}; resetting")
+                env.reset()
+    except KeyboardInterrupt:
+        pass
+    env.close()
+
+
+# --- Command line ------------------------------------------------------------------------------------
+def parser():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split("\n", 2)[2])
+    p.add_argument("runs", nargs="*", metavar="RUN_DIR", help="run folders written by train.py")
+    p.add_argument("--env", help="env id to evaluate on (default: the run's own)")
+    p.add_argument("--scenario", choices=sorted({s for s, _ in envs.ENV_IDS.values()}),
+                   help="a Laelaps scenario instead of --env (e.g. varying, long)")
+    p.add_argument("--policy", choices=["neutral"], help="evaluate the neutral constant action")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--seed", type=int, default=100, help="seed of the first episode")
+    p.add_argument("--video", metavar="FILE.gif", help="record the first episode as a GIF")
+    p.add_argument("--gui", action="store_true", help="show the rollout in the PyBullet window")
+    p.add_argument("--interactive", action="store_true", help="drive the robot with sliders")
+    p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm")
+    p.add_argument("--fig5b", metavar="PNG", help="CoM paths of RUNS (default env: varying ramp)")
+    p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
+    return p
+
+
+def env_for(args, default):
+    if args.scenario:
+        return next(i for i, (s, _) in envs.ENV_IDS.items() if s == args.scenario)
+    env_id = args.env or default
+    try:
+        gym.spec(env_id)
+    except gym.error.Error:
+        raise UsageError(f"unknown env id {env_id!r}; Laelaps ids: {', '.join(envs.ENV_IDS)}") from None
+    return env_id
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    try:
+        if args.episodes <= 0:
+            raise UsageError(f"--episodes must be positive, got {args.episodes}")
+        if args.video and Path(args.video).suffix.lower() != ".gif":
+            raise UsageError(f"--video {args.video}: videos are written as animated GIFs; "
+                             "name the file .gif")
+        for run_dir in args.runs:
+            if not (Path(run_dir) / "config.json").is_file():
+                raise UsageError(f"{run_dir} is not a run folder (no config.json)")
+        if args.interactive:
+            interactive(env_for(args, "Laelaps-Ramp10-v0"), args.seed)
+            return 0
+        if args.fig5a:
+            if not args.runs:
+                raise UsageError("--fig5a needs run folders")
+            plots.learning_curves(group_by_algo(args.runs), args.fig5a)
+            print(f"wrote {args.fig5a}")
+        if args.fig5b:
+            fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
+            print(f"wrote {args.fig5b}")
+        if args.fig6:
+            if len(args.runs) != 1:
+                raise UsageError("--fig6 takes one run folder")
+            fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
+            print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
+        if args.fig5a or args.fig5b or args.fig6:
+            return 0
+        if args.policy == "neutral":
+            evaluate(neutral_policy(env_for(args, "Laelaps-Ramp10-v0")),
+                     env_for(args, "Laelaps-Ramp10-v0"), args.episodes, args.seed, args.video, args.gui)
+            return 0
+        if not args.runs:
+            raise UsageError("give a run folder, --policy neutral, or --interactive")
+        for run_dir in args.runs:
+            policy, settings = load_policy(run_dir)
+            print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")
+            evaluate(policy, env_for(args, settings["env"]), args.episodes, args.seed,
+                     args.video, args.gui)
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,132 @@
+"""train.py, run as a user runs it: in a subprocess, on small budgets."""
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+# Short runs on the training ramp: a few steps, validation every 10 of them.
+TINY = {"ddpg": ["--set", "update_after=5"],
+        "sac": ["--set", "update_after=5"],
+        "ppo": ["--set", "rollout_steps=16", "--set", "minibatch_size=8", "--set", "epochs=2"]}
+
+
+def train(*args, timeout=300):
+    return subprocess.run([sys.executable, "train.py", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def tiny_run(algo, out, steps=20):
+    return train("--algo", algo, "--steps", steps, "--out", out, "--set", "eval_every=10",
+                 "--set", "eval_episodes=1", *TINY[algo])
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
+def test_a_short_run_writes_every_file(tmp_path, algo):
+    out = tmp_path / algo
+    result = tiny_run(algo, out)
+    assert result.returncode == 0, result.stderr
+    assert "done:" in result.stdout and str(out) in result.stdout
+    settings = json.loads((out / "config.json").read_text())
+    assert settings["algo"] == algo and settings["env"] == "Laelaps-Ramp10-v0"
+    assert settings["config"]["total_steps"] == 20 and settings["config"]["eval_every"] == 10
+    assert set(settings["versions"]) == {"torch", "pybullet", "gymnasium", "numpy"}
+    assert settings["git_commit"]
+    lines = (out / "progress.csv").read_text().splitlines()
+    assert lines[0].startswith("step,eval_return") and len(lines) == 3      # header + 2 rows
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert state["algo"] == algo and state["step"] == 20
+    assert (out / "learning_curve.png").stat().st_size > 1000
+
+
+def test_ctrl_c_saves_and_resume_continues_appending(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "train.py", "--algo", "ddpg", "--env", "Pendulum-v1",
+                             "--steps", "100000", "--out", str(out), "--set", "eval_every=100",
+                             "--set", "eval_episodes=1", "--set", "hidden=16,16"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "checkpoint.pt").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert f"python train.py --resume {out}" in err
+    saved = torch.load(out / "checkpoint.pt", weights_only=True)["step"]
+    assert saved > 0
+    rows_before = (out / "progress.csv").read_text().splitlines()
+
+    result = train("--resume", out, "--steps", saved + 100)
+    assert result.returncode == 0, result.stderr
+    rows_after = (out / "progress.csv").read_text().splitlines()
+    assert rows_after[:len(rows_before)] == rows_before                   # appended, not rewritten
+    assert int(rows_after[-1].split(",")[0]) == saved + 100
+    assert json.loads((out / "config.json").read_text())["config"]["total_steps"] == saved + 100
+
+
+def test_several_seeds_run_in_parallel_each_in_its_own_folder(tmp_path):
+    result = train("--algo", "sac", "--env", "Pendulum-v1", "--seeds", 0, 1, "--workers", 2,
+                   "--steps", 40, "--out", tmp_path, "--set", "eval_every=20",
+                   "--set", "eval_episodes=1", "--set", "hidden=16,16", "--set", "update_after=10")
+    assert result.returncode == 0, result.stderr
+    for seed in (0, 1):
+        run = tmp_path / f"sac-Pendulum-v1-s{seed}"
+        assert json.loads((run / "config.json").read_text())["config"]["seed"] == seed
+        assert len((run / "progress.csv").read_text().splitlines()) == 3
+
+
+def test_help_lists_every_config_field_with_its_default():
+    result = train("--help")
+    assert result.returncode == 0
+    for text in ("inv_alpha = 150.0", "ou_theta = 0.15", "rollout_steps = 256", "clip_eps = 0.2"):
+        assert text in result.stdout
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--algo", "a2c"], "invalid choice: 'a2c'"),
+    (["--algo", "sac", "--env", "Nope-v9"], "unknown env id 'Nope-v9'"),
+    (["--algo", "sac", "--set", "learning_rate=1"], "sac has no field 'learning_rate'; fields: total_steps"),
+    (["--algo", "sac", "--set", "lr_pi=fast"], "--set lr_pi=fast: expected a float"),
+    (["--algo", "sac", "--set", "lr_pi=-1"], "SACConfig.lr_pi must be positive"),
+    (["--algo", "ppo", "--set", "two_q=true"], "ppo has no field 'two_q'"),
+    (["--algo", "ddpg", "--steps", "0"], "--steps must be positive"),
+    (["--algo", "sac", "--env", "CartPole-v1"], "a Box is needed"),
+    ([], "--algo is required"),
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, args, message):
+    result = train(*args, "--out", tmp_path / "never")
+    assert result.returncode != 0
+    assert message in result.stderr
+    assert not (tmp_path / "never").exists()
+
+
+def test_an_existing_run_folder_is_never_overwritten(tmp_path):
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "keep.txt").write_text("precious")
+    result = train("--algo", "sac", "--out", tmp_path / "run")
+    assert result.returncode == 2 and "is never overwritten" in result.stderr
+    assert "--resume" in result.stderr
+    assert (tmp_path / "run" / "keep.txt").read_text() == "precious"
+
+
+def test_resume_refuses_missing_truncated_or_foreign_checkpoints(tmp_path):
+    result = train("--resume", tmp_path / "nothing")
+    assert result.returncode == 2 and "cannot resume" in result.stderr
+
+    run = tmp_path / "run"
+    assert tiny_run("sac", run, steps=10).returncode == 0
+    data = (run / "checkpoint.pt").read_bytes()
+    (run / "checkpoint.pt").write_bytes(data[: len(data) // 3])
+    result = train("--resume", run)
+    assert result.returncode == 2 and "cannot load checkpoint" in result.stderr
+
+    settings = json.loads((run / "config.json").read_text())
+    (run / "config.json").write_text(json.dumps({**settings, "algo": "ddpg"}))
+    torch.save({"algo": "sac"}, run / "checkpoint.pt")
+    result = train("--resume", run)
+    assert result.returncode == 2 and "is from 'sac', not 'ddpg'" in result.stderr

@@ -1,0 +1,286 @@
+"""Train DDPG, SAC or PPO on Laelaps II (or any gymnasium env with a Box action space).
+
+    python train.py --algo sac                          # the paper's SAC on the +10° ramp
+    python train.py --algo ppo --seeds 0 1 2 --workers 2
+    python train.py --algo ddpg sac ppo --seeds 0 1 2 --workers 2 --out runs/fig5a
+    python train.py --algo ddpg --set optimizer=adabound --out runs/ddpg-adabound
+    python train.py --resume runs/sac-Laelaps-Ramp10-v0-s0
+
+Each run folder holds config.json (every setting, library versions, git commit),
+progress.csv (one row per validation), checkpoint.pt (the latest), and
+learning_curve.png. A run folder is never overwritten; Ctrl-C saves a checkpoint and
+prints the command that resumes it.
+"""
+import argparse
+import dataclasses
+import json
+import multiprocessing
+import subprocess
+import sys
+import time
+from importlib.metadata import version
+from pathlib import Path
+
+import gymnasium as gym
+import torch
+
+import envs  # noqa: F401  (registers the Laelaps env ids)
+import plots
+from algos import ALGOS
+from algos.common import CHECKPOINT, config_fields, load_checkpoint
+DEFAULT_ENV = "Laelaps-Ramp10-v0"
+
+
+class UsageError(Exception):
+    """Bad input, found before any work starts: printed as one line, exit status 2."""
+
+
+# --- Building a config from the command line -------------------------------------------------
+def parse_value(name, text, default):
+    """Turn the text of --set name=text into the type of the field's default."""
+    kind = type(default)
+    try:
+        if kind is bool:
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError
+            return text.lower() in ("true", "1")
+        if kind is tuple:
+            return tuple(int(x) for x in text.split(","))
+        return kind(text)
+    except ValueError:
+        expected = {bool: "true or false", tuple: "comma-separated integers, e.g. 500,400"}.get(
+            kind, f"a {kind.__name__}")
+        raise UsageError(f"--set {name}={text}: expected {expected}") from None
+
+
+def make_config(algo, sets, overrides):
+    """The algorithm's config from its defaults, --set pairs and the named options."""
+    config_class = ALGOS[algo][0]
+    defaults = {name: default for name, default, _ in config_fields(config_class)}
+    values = {}
+    for item in sets:
+        name, sep, text = item.partition("=")
+        if not sep:
+            raise UsageError(f"--set {item}: expected field=value")
+        if name not in defaults:
+            raise UsageError(f"--set {name}: {algo} has no field {name!r}; fields: "
+                             + ", ".join(defaults))
+        values[name] = parse_value(name, text, defaults[name])
+    values.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return config_class(**values)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+
+
+def check_env_id(env_id):
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error:
+        laelaps = ", ".join(envs.ENV_IDS)
+        raise UsageError(f"unknown env id {env_id!r}; Laelaps ids: {laelaps} "
+                         "(or any registered gymnasium id with a Box action space)") from None
+    env = gym.make(spec.id)
+    box = isinstance(env.action_space, gym.spaces.Box)
+    env.close()
+    if not box:
+        raise UsageError(f"env {env_id!r} has action space {env.action_space}; a Box is needed")
+
+
+def run_settings(algo, env_id, cfg):
+    """Everything config.json records, so that a run can be read and repeated."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    return {"algo": algo, "env": env_id, "config": dataclasses.asdict(cfg),
+            "versions": {name: version(name) for name in ("torch", "pybullet", "gymnasium", "numpy")},
+            "python": sys.version.split()[0], "git_commit": commit,
+            "command": " ".join(sys.argv)}
+
+
+# --- Progress on the terminal ---------------------------------------------------------------------
+class Progress:
+    """A progress line: steps, steps per second, the latest validation, time left.
+
+    On a terminal it redraws one line; elsewhere (a log file, a worker) it prints one line
+    per validation.
+    """
+
+    def __init__(self, name, start_step, total, interactive):
+        self.name, self.total, self.interactive = name, total, interactive
+        self.start_step, self.t0, self.last_draw, self.latest = start_step, time.time(), 0.0, None
+
+    def __call__(self, step, row):
+        if row is not None:
+            self.latest = row
+        now = time.time()
+        if not (row is not None or (self.interactive and now - self.last_draw > 0.25)):
+            return
+        self.last_draw = now
+        rate = (step - self.start_step) / max(now - self.t0, 1e-9)
+        left = (self.total - step) / rate if rate > 0 else float("nan")
+        latest = (f"eval {self.latest['eval_return']:8.3f} @ {int(self.latest['step'])}"
+                  if self.latest else "eval -")
+        line = (f"{self.name} | {step}/{self.total} steps | {rate:6.1f} steps/s | {latest} | "
+                f"left {int(left // 60)}m{int(left % 60):02d}s")
+        if self.interactive:
+            print("\r" + line, end="", file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+
+# --- One run ------------------------------------------------------------------------------------
+def run(algo, env_id, cfg, run_dir, resume, interactive):
+    """Train one run into run_dir; returns 0, or 130 after Ctrl-C (a checkpoint is saved)."""
+    train_fn = ALGOS[algo][2]
+    run_dir = Path(run_dir)
+    start_step = load_checkpoint(run_dir / CHECKPOINT, algo)["step"] if resume else 0
+    progress = Progress(f"{algo} {env_id} s{cfg.seed}", start_step, cfg.total_steps, interactive)
+    t0 = time.time()
+    try:
+        train_fn(lambda: gym.make(env_id), cfg, run_dir=run_dir, resume=resume, progress=progress)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: checkpoint saved in {run_dir}\nresume with: "
+              f"python train.py --resume {run_dir}", file=sys.stderr)
+        return 130
+    finally:
+        if (run_dir / "progress.csv").exists():
+            plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
+                                  title=f"{algo} on {env_id}, seed {cfg.seed}")
+    rows = plots.read_progress(run_dir)
+    best = max(rows, key=lambda r: r["eval_return"])
+    if interactive:
+        print(file=sys.stderr)
+    print(f"done: {algo} on {env_id}, seed {cfg.seed}: last validation return "
+          f"{rows[-1]['eval_return']:.3f}, best {best['eval_return']:.3f} at step {int(best['step'])}, "
+          f"wall time {time.time() - t0:.0f} s\nfiles: {run_dir}/ (config.json, progress.csv, "
+          f"{CHECKPOINT}, learning_curve.png)")
+    return 0
+
+
+def worker(algo, env_id, cfg, run_dir, resume):
+    torch.set_num_threads(1)            # parallel runs: one core each
+    sys.exit(run(algo, env_id, cfg, run_dir, resume, interactive=False))
+
+
+def run_many(jobs, workers):
+    """Run (algo, env_id, cfg, run_dir, resume) jobs in up to `workers` processes."""
+    ctx = multiprocessing.get_context("spawn")
+    pending, running, codes = list(jobs), [], []
+    try:
+        while pending or running:
+            while pending and len(running) < workers:
+                proc = ctx.Process(target=worker, args=pending.pop(0))
+                proc.start()
+                running.append(proc)
+            for proc in running[:]:
+                if not proc.is_alive():
+                    codes.append(proc.exitcode)
+                    running.remove(proc)
+            time.sleep(0.2)
+    except KeyboardInterrupt:
+        for proc in running:            # each worker saves its checkpoint on the same Ctrl-C
+            proc.join()
+            codes.append(130)
+        return 130
+    return 0 if all(code == 0 for code in codes) else 1
+
+
+# --- Command line ----------------------------------------------------------------------------------
+def parser():
+    fields_help = "\n".join(
+        f"  {algo}:\n" + "\n".join(f"    {name} = {default!r}: {doc}"
+                                   for name, default, doc in config_fields(cls))
+        for algo, (cls, _, _) in ALGOS.items())
+    p = argparse.ArgumentParser(
+        description="Train DDPG, SAC or PPO on Laelaps II.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="config fields for --set field=value (defaults: the paper's section 4.2):\n"
+               + fields_help)
+    p.add_argument("--algo", nargs="+", choices=sorted(ALGOS),
+                   help="the algorithm, or several (required unless --resume)")
+    p.add_argument("--env", default=DEFAULT_ENV, help=f"gymnasium env id (default {DEFAULT_ENV})")
+    p.add_argument("--steps", type=int, help="env steps (default: the paper's, 20K; PPO 25K)")
+    p.add_argument("--seed", type=int, default=0, help="seed of a single run (default 0)")
+    p.add_argument("--seeds", type=int, nargs="+", help="several seeds, one run folder each")
+    p.add_argument("--workers", type=int, default=1,
+                   help="parallel processes for several runs (one torch thread each)")
+    p.add_argument("--out", help="run folder (default runs/<algo>-<env>-s<seed>); with --seeds or "
+                                 "several --algo, the folder that holds the run folders "
+                                 "(default runs)")
+    p.add_argument("--device", help="torch device, cpu (default) or cuda")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                   help="set a config field (repeatable); the fields are listed below")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    return p
+
+
+def plan(args):
+    """Check everything and return the jobs; raises UsageError before any work starts."""
+    if args.resume:
+        run_dir = Path(args.resume)
+        try:
+            settings = json.loads((run_dir / "config.json").read_text())
+            load_checkpoint(run_dir / CHECKPOINT, settings["algo"])
+        except (OSError, ValueError, KeyError) as err:
+            raise UsageError(f"cannot resume {run_dir}: {err}") from None
+        if args.algo and args.algo != [settings["algo"]]:
+            raise UsageError(f"--algo {' '.join(args.algo)} but {run_dir} is a "
+                             f"{settings['algo']} run")
+        cls = ALGOS[settings["algo"]][0]
+        config = dict(settings["config"], hidden=tuple(settings["config"]["hidden"]))
+        if args.steps is not None:
+            config["total_steps"] = args.steps
+        try:
+            cfg = cls(**config)
+        except ValueError as err:
+            raise UsageError(str(err)) from None
+        settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
+        (run_dir / "config.json").write_text(json.dumps(settings, indent=2))
+        return [(settings["algo"], settings["env"], cfg, run_dir, True)]
+
+    if args.algo is None:
+        raise UsageError("--algo is required: one of " + ", ".join(sorted(ALGOS)))
+    if args.steps is not None and args.steps <= 0:
+        raise UsageError(f"--steps must be positive, got {args.steps}")
+    if args.workers <= 0:
+        raise UsageError(f"--workers must be positive, got {args.workers}")
+    check_env_id(args.env)
+    seeds = args.seeds if args.seeds else [args.seed]
+    several = len(args.algo) > 1 or args.seeds is not None
+    if args.set and len(args.algo) > 1:
+        raise UsageError("--set applies to one algorithm's config: give a single --algo")
+    jobs = []
+    for algo in args.algo:
+        for seed in seeds:
+            cfg = make_config(algo, args.set, {"total_steps": args.steps, "seed": seed,
+                                               "device": args.device})
+            name = f"{algo}-{args.env}-s{seed}"
+            run_dir = Path(args.out or "runs") / name if several else Path(args.out or Path("runs") / name)
+            if run_dir.exists():
+                raise UsageError(f"{run_dir} exists: a run is never overwritten. Choose another "
+                                 f"--out, or continue it with --resume {run_dir}")
+            jobs.append((algo, args.env, cfg, run_dir, False))
+    return jobs
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    try:
+        jobs = plan(args)
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    for algo, env_id, cfg, run_dir, resume in jobs:
+        if not resume:
+            run_dir.mkdir(parents=True)
+            (run_dir / "config.json").write_text(json.dumps(run_settings(algo, env_id, cfg), indent=2))
+    if len(jobs) == 1:
+        return run(*jobs[0], interactive=sys.stderr.isatty())
+    return run_many(jobs, args.workers)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
