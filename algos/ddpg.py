@@ -226,7 +226,7 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
                 "rngs": rng_states(rng)})
 
     start = time.time()
-    env.action_space.seed(cfg.seed + step)
+    env.action_space.seed(cfg.seed + step)     # for any wrapper that samples the space
     o, _ = env.reset(seed=cfg.seed + step)
     noise.reset()
     ep_ret, train_returns, stats = 0.0, [], []

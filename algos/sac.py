@@ -262,7 +262,7 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
                 "buffer": buf.state_dict(), "rngs": rng_states(rng)})
 
     start = time.time()
-    env.action_space.seed(cfg.seed + step)
+    env.action_space.seed(cfg.seed + step)     # for any wrapper that samples the space
     o, _ = env.reset(seed=cfg.seed + step)
     ep_ret, train_returns, stats = 0.0, [], []
     with DeferredInterrupt() as stop:

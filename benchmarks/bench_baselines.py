@@ -5,7 +5,7 @@ hand-made feedback policy that steers against the yaw; five seeds each. A learne
 has to beat the constant actions to show that learning helps; the feedback policy shows
 that steering with the observation can.
 
-Usage, from the repository root: python -m benchmarks.bench_baselines [--seeds N]
+Usage, from the repository root: python -m benchmarks.bench_baselines [--seeds N] [--env ID ...]
 """
 import argparse
 from collections import Counter
@@ -55,10 +55,11 @@ def rollout(env_id, policy, seed):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--env", nargs="+", default=list(envs.ENV_IDS), help="env ids (default: all)")
     args = parser.parse_args()
     print("env id                   policy                   return (mean, min-max)  "
           "distance [m]  goal  why it ended")
-    for env_id in envs.ENV_IDS:
+    for env_id in args.env:
         for name, policy in POLICIES.items():
             runs = [rollout(env_id, policy, seed) for seed in range(args.seeds)]
             ret = np.array([r[0] for r in runs])

@@ -5,7 +5,8 @@ For DDPG and SAC (obs 6, action 8, batch 128, 500-400 hidden units, as on Laelap
   floor:  the same computation written as a bare PyTorch loop, no bookkeeping;
   SB3:    Stable-Baselines3's DDPG and SAC with the same sizes (an optional benchmark
           dependency: pip install stable-baselines3; skipped when missing). Its SAC is the
-          later variant (no V network; one Q here, fixed α), so it does a little less work.
+          later variant (no V network; fixed α here): with one Q it does less work than
+          ours, with its default two Q networks about as much.
 For PPO (rollout 256, 30 epochs, minibatch 64, 64-64 units): ours against its floor.
 
 Figures per 1000 updates (PPO: per update of one rollout), best of `--repeats`.
@@ -153,15 +154,13 @@ class Dummy(gym.Env):
         return np.zeros(OBS, np.float32), {}
 
 
-def sb3(kind, rng):
+def sb3(kind, rng, n_critics=1):
     import stable_baselines3 as sb
-    kwargs = dict(policy_kwargs=dict(net_arch=list(HIDDEN)), batch_size=BATCH, buffer_size=10_000,
-                  learning_starts=0, device="cpu")
+    kwargs = dict(policy_kwargs=dict(net_arch=list(HIDDEN), n_critics=n_critics), batch_size=BATCH,
+                  buffer_size=10_000, learning_starts=0, device="cpu")
     if kind == "sac":
-        kwargs["policy_kwargs"]["n_critics"] = 1
         model = sb.SAC("MlpPolicy", Dummy(), ent_coef=1 / 150, **kwargs)
     else:
-        kwargs["policy_kwargs"]["n_critics"] = 1
         model = sb.DDPG("MlpPolicy", Dummy(), **kwargs)
     for _ in range(2000):
         model.replay_buffer.add(rng.normal(size=(1, OBS)), rng.normal(size=(1, OBS)),
@@ -195,6 +194,9 @@ def main():
         try:
             t_sb3 = timed(sb3(kind, rng), n, rep)
             peer = f"SB3 {t_sb3 * 1e3:6.2f} s   ours/SB3 {t_ours / t_sb3:5.2f}"
+            if kind == "sac":                      # SB3's default: two critics, min taken
+                t_sb3_2 = timed(sb3(kind, rng, n_critics=2), n, rep)
+                peer += f"   SB3 2 critics {t_sb3_2 * 1e3:6.2f} s   ours/that {t_ours / t_sb3_2:5.2f}"
         except ImportError:
             peer = "SB3 not installed"
         print(f"{name:5s} ours {t_ours * 1e3:6.2f} s   floor {t_floor * 1e3:6.2f} s   "

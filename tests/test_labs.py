@@ -1,0 +1,58 @@
+"""Every command of every lab runs, so the labs keep working as the code changes.
+
+Training commands run with a small budget (20 steps, a validation every 10); everything
+else runs as written, in a scratch folder. `text` blocks (the GUI of lab 3) are not run;
+the logic behind the sliders is tested in tests/test_evaluate.py.
+"""
+import glob
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LABS = sorted((ROOT / "docs" / "labs").glob("0*.md"))
+FAST = [(r"--steps \d+", "--steps 20 --set eval_every=10 --set eval_episodes=1"),
+        (r"--episodes \d+", "--episodes 1"),
+        (r"bench_baselines --seeds \d+", "bench_baselines --seeds 1")]
+
+
+def commands(lab):
+    blocks = re.findall(r"```bash\n(.*?)```", lab.read_text(), flags=re.S)
+    return [line.strip() for block in blocks for line in block.splitlines()
+            if line.strip().startswith("python")]
+
+
+def fast(command, cwd):
+    """The command as a shell would run it in cwd, with the small budget."""
+    for pattern, replacement in FAST:
+        command = re.sub(pattern, replacement, command)
+    words = []
+    for word in shlex.split(command)[1:]:
+        if word in ("train.py", "evaluate.py") or word.startswith("tests/"):
+            word = str(ROOT / word)              # the commands run in a scratch folder
+        words += sorted(glob.glob(word, root_dir=cwd)) or [word] if "*" in word else [word]
+    return [sys.executable, *words]
+
+
+def test_there_are_eight_labs_each_with_commands_and_a_check():
+    assert len(LABS) == 8
+    for lab in LABS:
+        text = lab.read_text()
+        assert commands(lab), lab.name
+        for heading in ("**Goal.**", "**Background.**", "## Tasks", "## What you should see",
+                        "## Check your work"):
+            assert heading in text, f"{lab.name} lacks {heading}"
+
+
+@pytest.mark.parametrize("lab", LABS, ids=lambda p: p.stem)
+def test_every_command_of_the_lab_runs(lab, tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for command in commands(lab):
+        result = subprocess.run(fast(command, tmp_path), cwd=tmp_path, env=env, capture_output=True,
+                                text=True, timeout=300)
+        assert result.returncode == 0, f"{command}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}"
