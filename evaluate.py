@@ -8,6 +8,7 @@
     python evaluate.py --interactive                    # drive the toe centres by hand
 
 Figures, each from real runs (`RUNS` are run folders; curves are grouped by algorithm):
+    python evaluate.py RUNS --summary                   # first step at the top, best, last
     python evaluate.py RUNS --fig5a fig5a.png           # learning curves, mean and 95 % band
     python evaluate.py RUNS --fig5b fig5b.png           # CoM paths on the varying ramp
     python evaluate.py RUN_DIR --fig6 fig6              # long ramp: fig6a.png and fig6b.png
@@ -134,6 +135,30 @@ def group_by_algo(run_dirs):
     return dict(sorted(groups.items()))
 
 
+def summary(run_dirs, top=3.0):
+    """Per run and per algorithm: first step with a validation return of at least `top`
+    (the goal of the training ramp gives about 3.2), best, last, and mean of the last five
+    validations."""
+    print(f"run                                 first >= {top}   best  (step)    last  last-5 mean")
+    per_algo = defaultdict(list)
+    for algo, dirs in group_by_algo(run_dirs).items():
+        for run_dir in dirs:
+            rows = plots.read_progress(run_dir)
+            returns = np.array([r["eval_return"] for r in rows])
+            steps = np.array([int(r["step"]) for r in rows])
+            first = steps[returns >= top][0] if (returns >= top).any() else None
+            stats = (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean())
+            per_algo[algo].append(stats)
+            print(f"{Path(run_dir).name:36s} {str(first or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
+                  f"  {stats[3]:6.3f}  {stats[4]:6.3f}")
+    for algo, rows in per_algo.items():
+        firsts = [r[0] for r in rows if r[0] is not None]
+        last = np.array([r[3] for r in rows])
+        print(f"{algo}: reached {top} in {len(firsts)}/{len(rows)} runs"
+              + (f" (first at {min(firsts)}-{max(firsts)} steps)" if firsts else "")
+              + f"; last return {last.mean():.3f} ± {last.std(ddof=1) if len(last) > 1 else 0:.3f} (sd)")
+
+
 def fig5b(run_dirs, path, env_id, seed):
     """CoM path of each run's policy on the varying ramp (or another scenario)."""
     env = make_env(env_id)
@@ -219,6 +244,8 @@ def parser():
     p.add_argument("--video", metavar="FILE.gif", help="record the first episode as a GIF")
     p.add_argument("--gui", action="store_true", help="show the rollout in the PyBullet window")
     p.add_argument("--interactive", action="store_true", help="drive the robot with sliders")
+    p.add_argument("--summary", action="store_true",
+                   help="first step at the top, best and last validation return of RUNS")
     p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm")
     p.add_argument("--fig5b", metavar="PNG", help="CoM paths of RUNS (default env: varying ramp)")
     p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
@@ -250,6 +277,10 @@ def main(argv=None):
         if args.interactive:
             interactive(env_for(args, "Laelaps-Ramp10-v0"), args.seed)
             return 0
+        if args.summary:
+            if not args.runs:
+                raise UsageError("--summary needs run folders")
+            summary(args.runs)
         if args.fig5a:
             if not args.runs:
                 raise UsageError("--fig5a needs run folders")
@@ -263,7 +294,7 @@ def main(argv=None):
                 raise UsageError("--fig6 takes one run folder")
             fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
             print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
-        if args.fig5a or args.fig5b or args.fig6:
+        if args.summary or args.fig5a or args.fig5b or args.fig6:
             return 0
         if args.policy == "neutral":
             evaluate(neutral_policy(env_for(args, "Laelaps-Ramp10-v0")),

@@ -58,6 +58,13 @@ def test_writes_a_gif_headless(tmp_path):
     assert gif.read_bytes()[:6] == b"GIF89a"
 
 
+def test_summary_reports_each_run_and_each_algorithm(runs):
+    result = run("evaluate.py", runs / "sac", runs / "ppo", "--summary")
+    assert result.returncode == 0, result.stderr
+    assert "first >= 3.0" in result.stdout
+    assert "sac: reached 3.0 in" in result.stdout and "ppo: reached 3.0 in" in result.stdout
+
+
 def test_draws_the_papers_figures_from_runs(runs, tmp_path):
     result = run("evaluate.py", runs / "sac", runs / "ppo", "--fig5a", tmp_path / "fig5a.png",
                  "--fig5b", tmp_path / "fig5b.png")
