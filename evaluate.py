@@ -26,7 +26,6 @@ import envs
 import plots
 from algos import ALGOS
 from algos.common import CHECKPOINT, load_checkpoint, to_env_action
-from envs.laelaps_env import X_C_RANGE, Y_C_RANGE, LaelapsEnv
 
 SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
 RH = 3                    # the right hind leg, in the order LF, RF, LH, RH
@@ -195,30 +194,15 @@ def fig6(run_dir, prefix, env_id, seed):
 
 
 # --- Driving by hand -------------------------------------------------------------------------------
-def centres_to_action(x_c, y_c):
-    """The action that puts the four ellipse centres at (x_c, y_c): inverse of the env's map."""
-    x_mid, x_half = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
-    y_mid, y_half = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
-    a = np.stack([(np.asarray(x_c) - x_mid) / x_half, (np.asarray(y_c) - y_mid) / y_half], axis=1)
-    return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
-
-
 def interactive(env_id, seed):
     """The PyBullet GUI with one slider per toe centre; each step reads the sliders."""
-    import pybullet as p
-    env = LaelapsEnv(gym.spec(env_id).kwargs["scenario"], render_mode="human")
-    client = env.robot.client
-    sliders = [(p.addUserDebugParameter(f"{leg} x_c", *X_C_RANGE, 0.0, physicsClientId=client),
-                p.addUserDebugParameter(f"{leg} y_c", *Y_C_RANGE, np.mean(Y_C_RANGE),
-                                        physicsClientId=client))
-               for leg in ("LF", "RF", "LH", "RH")]
+    env = gym.make(env_id, render_mode="human").unwrapped
+    env.add_centre_sliders()
     env.reset(seed=seed)
     print("move the sliders; close the window or press Ctrl-C to stop")
     try:
-        while p.isConnected(client):
-            values = np.array([[p.readUserDebugParameter(s, physicsClientId=client) for s in pair]
-                               for pair in sliders])
-            _, r, terminated, truncated, info = env.step(centres_to_action(values[:, 0], values[:, 1]))
+        while env.is_open():
+            _, r, terminated, truncated, info = env.step(env.slider_action())
             print(f"reward {r:+.3f}  distance {info['distance']:.2f} m  "
                   f"rpy {np.round(info['rpy'], 3)}", flush=True)
             if terminated or truncated:

@@ -60,6 +60,14 @@ def action_to_centres(action):
     return x_mid + x_half * a[:, 0], y_mid + y_half * a[:, 1]
 
 
+def centres_to_action(x_c, y_c):
+    """The action that puts the four ellipse centres at (x_c, y_c): the inverse map."""
+    x_mid, x_half = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
+    y_mid, y_half = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
+    a = np.stack([(np.asarray(x_c) - x_mid) / x_half, (np.asarray(y_c) - y_mid) / y_half], axis=1)
+    return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
+
+
 # Eq. (4): r = w_f (x_t − x_{t−1}) − w_d (y_t − y_{t−1})
 def reward_terms(com, com_prev, w_f=1.0, w_d=2.0, variant="paper", slope=0.0):
     """The forward and drift terms of the reward (their sum is the reward)."""
@@ -96,6 +104,7 @@ class LaelapsEnv(gym.Env):
         build_terrain(self.robot.client, self.scenario)
         self.n_ticks = int(round(action_duration / self.robot.physics_dt))
         self.com_start = self.com_prev = np.zeros(3)
+        self._sliders = []
 
     # --- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -147,6 +156,27 @@ class LaelapsEnv(gym.Env):
 
     def close(self):
         self.robot.close()
+
+    # --- driving by hand (render_mode="human") ---------------------------------------------
+    def add_centre_sliders(self):
+        """One GUI slider per ellipse centre coordinate, in metres, starting at neutral."""
+        c = self.robot.client
+        self._sliders = [(p.addUserDebugParameter(f"{leg} x_c", *X_C_RANGE, np.mean(X_C_RANGE),
+                                                  physicsClientId=c),
+                          p.addUserDebugParameter(f"{leg} y_c", *Y_C_RANGE, np.mean(Y_C_RANGE),
+                                                  physicsClientId=c))
+                         for leg in ("LF", "RF", "LH", "RH")]
+
+    def slider_action(self):
+        """The action the sliders set (see centres_to_action)."""
+        c = self.robot.client
+        values = np.array([[p.readUserDebugParameter(s, physicsClientId=c) for s in pair]
+                           for pair in self._sliders])
+        return centres_to_action(values[:, 0], values[:, 1])
+
+    def is_open(self):
+        """False once the GUI window has been closed."""
+        return p.isConnected(self.robot.client)
 
     # --- the pieces ---------------------------------------------------------------------------
     def _check_action(self, action):

@@ -6,8 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from envs.laelaps_env import action_to_centres
-from evaluate import centres_to_action
+from envs.laelaps_env import action_to_centres, centres_to_action
 
 ROOT = Path(__file__).resolve().parents[1]
 
