@@ -28,7 +28,7 @@ from algos import ALGOS
 from algos.common import CHECKPOINT, load_checkpoint, to_env_action
 
 SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
-RH = 3                    # the right hind leg, in the order LF, RF, LH, RH
+RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
 
 class UsageError(Exception):

@@ -13,6 +13,7 @@
 from gymnasium.envs.registration import register
 
 from envs.laelaps_env import LaelapsEnv
+from robot.params import LEG_NAMES
 
 ENV_IDS = {
     "Laelaps-Ramp10-v0": ("ramp10", 30),
@@ -27,4 +28,4 @@ for _env_id, (_scenario, _steps) in ENV_IDS.items():
     register(id=_env_id, entry_point="envs.laelaps_env:LaelapsEnv",
              kwargs={"scenario": _scenario}, max_episode_steps=_steps)
 
-__all__ = ["ENV_IDS", "LaelapsEnv"]
+__all__ = ["ENV_IDS", "LEG_NAMES", "LaelapsEnv"]

@@ -36,6 +36,7 @@ import pybullet as p
 
 from envs.gait import TROT, trot_targets
 from envs.terrain import SCENARIOS, build_terrain
+from robot.params import LEG_NAMES
 from robot.sim import Laelaps
 
 # Action bounds of the paper, section 3.1.
@@ -52,19 +53,20 @@ SETTLE_TIME = 0.25     # s standing on the initial centres before the first step
 OBS_LIMIT = np.array([np.pi] * 3 + [100.0] * 3, dtype=np.float32)
 
 
+# Middle and half-width of each centre coordinate's range: x_c = mid + half · a.
+X_MID, X_HALF = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
+Y_MID, Y_HALF = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
+
+
 def action_to_centres(action):
     """Map an action in [-1, 1]^8 to (x_c, y_c), four centres each, m."""
     a = np.asarray(action, dtype=float).reshape(4, 2)
-    x_mid, x_half = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
-    y_mid, y_half = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
-    return x_mid + x_half * a[:, 0], y_mid + y_half * a[:, 1]
+    return X_MID + X_HALF * a[:, 0], Y_MID + Y_HALF * a[:, 1]
 
 
 def centres_to_action(x_c, y_c):
     """The action that puts the four ellipse centres at (x_c, y_c): the inverse map."""
-    x_mid, x_half = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
-    y_mid, y_half = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
-    a = np.stack([(np.asarray(x_c) - x_mid) / x_half, (np.asarray(y_c) - y_mid) / y_half], axis=1)
+    a = np.stack([(np.asarray(x_c) - X_MID) / X_HALF, (np.asarray(y_c) - Y_MID) / Y_HALF], axis=1)
     return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
 
 
@@ -161,11 +163,9 @@ class LaelapsEnv(gym.Env):
     def add_centre_sliders(self):
         """One GUI slider per ellipse centre coordinate, in metres, starting at neutral."""
         c = self.robot.client
-        self._sliders = [(p.addUserDebugParameter(f"{leg} x_c", *X_C_RANGE, np.mean(X_C_RANGE),
-                                                  physicsClientId=c),
-                          p.addUserDebugParameter(f"{leg} y_c", *Y_C_RANGE, np.mean(Y_C_RANGE),
-                                                  physicsClientId=c))
-                         for leg in ("LF", "RF", "LH", "RH")]
+        self._sliders = [(p.addUserDebugParameter(f"{leg} x_c", *X_C_RANGE, X_MID, physicsClientId=c),
+                          p.addUserDebugParameter(f"{leg} y_c", *Y_C_RANGE, Y_MID, physicsClientId=c))
+                         for leg in LEG_NAMES]
 
     def slider_action(self):
         """The action the sliders set (see centres_to_action)."""
