@@ -126,7 +126,8 @@ class Laelaps:
         if base_xyz is None:
             base_xyz = (0.0, 0.0, self.standing_height(toe_y.min()) + 1e-3)
         orn = p.getQuaternionFromEuler(base_rpy)
-        # PyBullet places the base by its centre of mass, which lies TRUNK_COM_X ahead.
+        # PyBullet places the base by its centre of mass, TRUNK_COM_X (−0.01 m) along the
+        # trunk's x axis from the URDF origin.
         com = np.array(base_xyz) + np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3) @ \
             np.array([P.TRUNK_COM_X, 0.0, 0.0])
         p.resetBasePositionAndOrientation(self.body, com, orn, physicsClientId=c)
