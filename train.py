@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import json
 import multiprocessing
+import os
 import subprocess
 import sys
 import time
@@ -167,6 +168,11 @@ def worker(algo, env_id, cfg, run_dir, resume):
 
 def run_many(jobs, workers):
     """Run (algo, env_id, cfg, run_dir, resume) jobs in up to `workers` processes."""
+    # One thread per worker for numpy's BLAS too (torch's is set in `worker`): a spawned
+    # interpreter reads these at import. Workers with numpy's default BLAS threads trained
+    # slower (docs/performance.md).
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
     ctx = multiprocessing.get_context("spawn")
     pending, running, codes = list(jobs), [], []
     try:
