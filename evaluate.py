@@ -10,6 +10,7 @@
 Figures, each from real runs (`RUNS` are run folders; curves are grouped by algorithm):
     python evaluate.py RUNS --summary                   # first step at the top, best, last
     python evaluate.py RUNS --fig5a fig5a.png           # learning curves, mean and 95 % band
+    python evaluate.py runs/fig4a/* --fig4 fig4a.png    # one curve per value of a --sweep
     python evaluate.py RUNS --fig5b fig5b.png           # CoM paths on the varying ramp
     python evaluate.py RUN_DIR --fig6 fig6              # long ramp: fig6a.png and fig6b.png
 """
@@ -134,6 +135,27 @@ def group_by_algo(run_dirs):
     return dict(sorted(groups.items()))
 
 
+def group_by_setting(run_dirs):
+    """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps)."""
+    configs = {}
+    for run_dir in run_dirs:
+        settings = json.loads((Path(run_dir) / "config.json").read_text())
+        configs[run_dir] = dict(settings["config"], algo=settings["algo"])
+    algos = sorted({c["algo"] for c in configs.values()})
+    if len(algos) > 1:
+        raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(algos)}; "
+                         "use --fig5a")
+    first = next(iter(configs.values()))
+    fields = [k for k in first if k != "seed"
+              and len({json.dumps(c.get(k)) for c in configs.values()}) > 1]
+    if not fields:
+        raise UsageError("--fig4: the runs differ in nothing but the seed; use --fig5a")
+    groups = defaultdict(list)
+    for run_dir, config in sorted(configs.items(), key=lambda kv: [kv[1][k] for k in fields]):
+        groups[", ".join(f"{k}={config[k]}" for k in fields)].append(run_dir)
+    return dict(groups)
+
+
 def summary(run_dirs, top=3.0):
     """Per run and per algorithm: first step with a validation return of at least `top`
     (the goal of the training ramp gives about 3.2), best, last, and mean of the last five
@@ -230,6 +252,8 @@ def parser():
     p.add_argument("--interactive", action="store_true", help="drive the robot with sliders")
     p.add_argument("--summary", action="store_true",
                    help="first step at the top, best and last validation return of RUNS")
+    p.add_argument("--fig4", metavar="PNG",
+                   help="learning curves of RUNS grouped by the config field they differ in")
     p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm")
     p.add_argument("--fig5b", metavar="PNG", help="CoM paths of RUNS (default env: varying ramp)")
     p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
@@ -270,6 +294,11 @@ def main(argv=None):
                 raise UsageError("--fig5a needs run folders")
             plots.learning_curves(group_by_algo(args.runs), args.fig5a)
             print(f"wrote {args.fig5a}")
+        if args.fig4:
+            if not args.runs:
+                raise UsageError("--fig4 needs run folders")
+            plots.learning_curves(group_by_setting(args.runs), args.fig4)
+            print(f"wrote {args.fig4}")
         if args.fig5b:
             fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
             print(f"wrote {args.fig5b}")
@@ -278,7 +307,7 @@ def main(argv=None):
                 raise UsageError("--fig6 takes one run folder")
             fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
             print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
-        if args.summary or args.fig5a or args.fig5b or args.fig6:
+        if args.summary or args.fig4 or args.fig5a or args.fig5b or args.fig6:
             return 0
         if args.policy == "neutral":
             evaluate(neutral_policy(env_for(args, "Laelaps-Ramp10-v0")),

@@ -4,7 +4,9 @@
     python train.py --algo ppo --seeds 0 1 2 --workers 2
     python train.py --algo ddpg sac ppo --seeds 0 1 2 --workers 2 --out runs/fig5a
     python train.py --algo ddpg --set optimizer=adabound --out runs/ddpg-adabound
+    python train.py --algo sac --sweep inv_alpha=15,50,150,500,1500 --workers 2 --out runs/fig4a
     python train.py --resume runs/sac-Laelaps-Ramp10-v0-s0
+    python train.py --resume runs/fig5a/* --workers 2   # finish a stopped multi-run command
 
 Each run folder holds config.json (every setting, library versions, git commit),
 progress.csv (one row per validation), checkpoint.pt (the latest), and
@@ -13,6 +15,7 @@ prints the command that resumes it.
 """
 import argparse
 import dataclasses
+import itertools
 import json
 import multiprocessing
 import os
@@ -189,7 +192,9 @@ def run_many(jobs, workers):
     except KeyboardInterrupt:
         for proc in running:            # each worker saves its checkpoint on the same Ctrl-C
             proc.join()
-            codes.append(130)
+        dirs = " ".join(str(job[3]) for job in jobs)
+        print(f"\ninterrupted: resume every run with: python train.py --resume {dirs} "
+              f"--workers {workers}", file=sys.stderr)
         return 130
     return 0 if all(code == 0 for code in codes) else 1
 
@@ -219,33 +224,63 @@ def parser():
     p.add_argument("--device", help="torch device, cpu (default) or cuda")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="set a config field (repeatable); the fields are listed below")
-    p.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its last checkpoint")
+    p.add_argument("--sweep", metavar="FIELD=V1,V2,...",
+                   help="one run per value of a config field (paper Fig. 4), named ...-FIELD-V")
+    p.add_argument("--resume", metavar="RUN_DIR", nargs="+",
+                   help="continue runs from their last checkpoints (with --workers, in parallel); "
+                        "a run that never started begins at step 0, a complete one is skipped")
     return p
+
+
+def resume_job(run_dir, algo, steps):
+    """The job that continues run_dir, or None when it is already complete.
+
+    A folder with config.json but no checkpoint.pt and no progress.csv is a run that was
+    planned and never started (a stopped multi-run command): it starts from step 0.
+    """
+    try:
+        settings = json.loads((run_dir / "config.json").read_text())
+        started = (run_dir / CHECKPOINT).exists() or (run_dir / "progress.csv").exists()
+        step = load_checkpoint(run_dir / CHECKPOINT, settings["algo"])["step"] if started else 0
+    except (OSError, ValueError, KeyError) as err:
+        raise UsageError(f"cannot resume {run_dir}: {err}") from None
+    if algo and algo != [settings["algo"]]:
+        raise UsageError(f"--algo {' '.join(algo)} but {run_dir} is a {settings['algo']} run")
+    config = dict(settings["config"], hidden=tuple(settings["config"]["hidden"]))
+    if steps is not None:
+        config["total_steps"] = steps
+    try:
+        cfg = ALGOS[settings["algo"]][0](**config)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    if step >= cfg.total_steps:
+        print(f"{run_dir}: complete at {step} steps, nothing to do", file=sys.stderr)
+        return None
+    settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
+    return settings["algo"], settings["env"], cfg, run_dir, started, settings
+
+
+def sweep_values(sweep, algo):
+    """[(run-name suffix, --set item)] of --sweep FIELD=V1,V2,..., or one empty entry."""
+    if sweep is None:
+        return [("", None)]
+    name, sep, texts = sweep.partition("=")
+    if not sep or not texts:
+        raise UsageError(f"--sweep {sweep}: expected field=value1,value2,...")
+    defaults = {field: default for field, default, _ in config_fields(ALGOS[algo][0])}
+    if isinstance(defaults.get(name), tuple):
+        raise UsageError(f"--sweep {name}: a tuple field cannot be swept; use one --set per run")
+    return [(f"-{name}-{text}", f"{name}={text}") for text in texts.split(",")]
 
 
 def plan(args):
     """Check everything and return the jobs; raises UsageError before any work starts."""
     if args.resume:
-        run_dir = Path(args.resume)
-        try:
-            settings = json.loads((run_dir / "config.json").read_text())
-            load_checkpoint(run_dir / CHECKPOINT, settings["algo"])
-        except (OSError, ValueError, KeyError) as err:
-            raise UsageError(f"cannot resume {run_dir}: {err}") from None
-        if args.algo and args.algo != [settings["algo"]]:
-            raise UsageError(f"--algo {' '.join(args.algo)} but {run_dir} is a "
-                             f"{settings['algo']} run")
-        cls = ALGOS[settings["algo"]][0]
-        config = dict(settings["config"], hidden=tuple(settings["config"]["hidden"]))
-        if args.steps is not None:
-            config["total_steps"] = args.steps
-        try:
-            cfg = cls(**config)
-        except ValueError as err:
-            raise UsageError(str(err)) from None
-        settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
-        (run_dir / "config.json").write_text(json.dumps(settings, indent=2))
-        return [(settings["algo"], settings["env"], cfg, run_dir, True)]
+        jobs = [job for run_dir in args.resume
+                if (job := resume_job(Path(run_dir), args.algo, args.steps)) is not None]
+        for *_, run_dir, _, settings in jobs:
+            (run_dir / "config.json").write_text(json.dumps(settings, indent=2))
+        return [job[:5] for job in jobs]
 
     if args.algo is None:
         raise UsageError("--algo is required: one of " + ", ".join(sorted(ALGOS)))
@@ -255,15 +290,15 @@ def plan(args):
         raise UsageError(f"--workers must be positive, got {args.workers}")
     check_env_id(args.env)
     seeds = args.seeds if args.seeds else [args.seed]
-    several = len(args.algo) > 1 or args.seeds is not None
-    if args.set and len(args.algo) > 1:
-        raise UsageError("--set applies to one algorithm's config: give a single --algo")
+    several = len(args.algo) > 1 or args.seeds is not None or args.sweep is not None
+    if (args.set or args.sweep) and len(args.algo) > 1:
+        raise UsageError("--set and --sweep apply to one algorithm's config: give a single --algo")
     jobs = []
     for algo in args.algo:
-        for seed in seeds:
-            cfg = make_config(algo, args.set, {"total_steps": args.steps, "seed": seed,
-                                               "device": args.device})
-            name = f"{algo}-{args.env}-s{seed}"
+        for seed, (suffix, item) in itertools.product(seeds, sweep_values(args.sweep, algo)):
+            cfg = make_config(algo, args.set + ([item] if item else []),
+                              {"total_steps": args.steps, "seed": seed, "device": args.device})
+            name = f"{algo}-{args.env}-s{seed}{suffix}"
             run_dir = Path(args.out or "runs") / name if several else Path(args.out or Path("runs") / name)
             if run_dir.exists():
                 raise UsageError(f"{run_dir} exists: a run is never overwritten. Choose another "
@@ -279,8 +314,8 @@ def main(argv=None):
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    for algo, env_id, cfg, run_dir, resume in jobs:
-        if not resume:
+    if not args.resume:                 # new runs: plan() has checked that no folder exists
+        for algo, env_id, cfg, run_dir, _ in jobs:
             run_dir.mkdir(parents=True)
             (run_dir / "config.json").write_text(json.dumps(run_settings(algo, env_id, cfg), indent=2))
     if len(jobs) == 1:

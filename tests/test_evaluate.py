@@ -1,4 +1,5 @@
 """evaluate.py: rollouts of a run, the baseline row, videos, the paper's figures, sliders."""
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -6,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import evaluate
 from envs.laelaps_env import action_to_centres, centres_to_action
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,12 +77,36 @@ def test_draws_the_papers_figures_from_runs(runs, tmp_path):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
+def fake_run(folder, algo="sac", **config):
+    folder.mkdir()
+    (folder / "config.json").write_text(json.dumps({"algo": algo, "config": {
+        "seed": 0, "inv_alpha": 150.0, "optimizer": "adam", **config}}))
+    return folder
+
+
+def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
+    a500 = fake_run(tmp_path / "a", inv_alpha=500.0)
+    a15 = fake_run(tmp_path / "b", inv_alpha=15.0)
+    a15_s1 = fake_run(tmp_path / "c", inv_alpha=15.0, seed=1)
+    groups = evaluate.group_by_setting([a500, a15, a15_s1])
+    assert groups == {"inv_alpha=15.0": [a15, a15_s1], "inv_alpha=500.0": [a500]}   # numeric order
+
+
+def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
+    s0, s1 = fake_run(tmp_path / "s0"), fake_run(tmp_path / "s1", seed=1)
+    with pytest.raises(evaluate.UsageError, match="nothing but the seed"):
+        evaluate.group_by_setting([s0, s1])
+    with pytest.raises(evaluate.UsageError, match="one algorithm, not ddpg, sac"):
+        evaluate.group_by_setting([s0, fake_run(tmp_path / "d", algo="ddpg")])
+
+
 @pytest.mark.parametrize("args, message", [
     (["nowhere"], "is not a run folder"),
     (["--policy", "neutral", "--env", "Nope-v1"], "unknown env id"),
     (["--policy", "neutral", "--video", "x.mp4"], "name the file .gif"),
     (["--episodes", "0", "--policy", "neutral"], "--episodes must be positive"),
     ([], "give a run folder"),
+    (["--fig4", "fig4.png"], "--fig4 needs run folders"),
 ])
 def test_bad_input_is_refused_with_a_clear_error(args, message):
     result = run("evaluate.py", *args)

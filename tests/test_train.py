@@ -80,6 +80,43 @@ def test_several_seeds_run_in_parallel_each_in_its_own_folder(tmp_path):
         assert len((run / "progress.csv").read_text().splitlines()) == 3
 
 
+PENDULUM = ["--env", "Pendulum-v1", "--set", "eval_every=20", "--set", "eval_episodes=1",
+            "--set", "hidden=16,16", "--set", "update_after=10"]
+
+
+def test_a_sweep_makes_one_run_per_value_named_after_it(tmp_path):
+    result = train("--algo", "sac", "--sweep", "inv_alpha=10,100", "--workers", 2, "--steps", 20,
+                   "--out", tmp_path, *PENDULUM)
+    assert result.returncode == 0, result.stderr
+    for value in (10, 100):
+        run = tmp_path / f"sac-Pendulum-v1-s0-inv_alpha-{value}"
+        assert json.loads((run / "config.json").read_text())["config"]["inv_alpha"] == value
+        assert (run / "progress.csv").exists()
+
+
+def test_resume_of_several_runs_skips_the_complete_and_starts_the_unstarted(tmp_path):
+    done = tmp_path / "done"
+    assert train("--algo", "sac", "--steps", 20, "--out", done, *PENDULUM).returncode == 0
+    done_rows = (done / "progress.csv").read_text()
+    # A run a stopped multi-run command planned but never began: config.json alone.
+    planned = tmp_path / "planned"
+    planned.mkdir()
+    settings = json.loads((done / "config.json").read_text())
+    settings["config"]["seed"] = 1
+    (planned / "config.json").write_text(json.dumps(settings))
+
+    result = train("--resume", done, planned, "--workers", 2)
+    assert result.returncode == 0, result.stderr
+    assert f"{done}: complete at 20 steps, nothing to do" in result.stderr
+    assert (done / "progress.csv").read_text() == done_rows
+    assert torch.load(planned / "checkpoint.pt", weights_only=True)["step"] == 20
+
+    # A checkpoint lost beside its progress.csv is refused, so the rows are never rewritten.
+    (planned / "checkpoint.pt").unlink()
+    result = train("--resume", planned)
+    assert result.returncode == 2 and "cannot resume" in result.stderr
+
+
 def test_help_lists_every_config_field_with_its_default():
     result = train("--help")
     assert result.returncode == 0
@@ -97,6 +134,10 @@ def test_help_lists_every_config_field_with_its_default():
     (["--algo", "ddpg", "--steps", "0"], "--steps must be positive"),
     (["--algo", "sac", "--env", "CartPole-v1"], "a Box is needed"),
     ([], "--algo is required"),
+    (["--algo", "sac", "--sweep", "inv_alpha"], "--sweep inv_alpha: expected field=value1,value2"),
+    (["--algo", "sac", "--sweep", "inv_alpha=15,lots"], "--set inv_alpha=lots: expected a float"),
+    (["--algo", "sac", "--sweep", "hidden=64,64"], "a tuple field cannot be swept"),
+    (["--algo", "sac", "ddpg", "--sweep", "lr_pi=1e-3"], "give a single --algo"),
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, args, message):
     result = train(*args, "--out", tmp_path / "never")
