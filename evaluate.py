@@ -158,9 +158,11 @@ def group_by_setting(run_dirs):
 
 def summary(run_dirs, top=3.0):
     """Per run and per algorithm: first step with a validation return of at least `top`
-    (the goal of the training ramp gives about 3.2), best, last, and mean of the last five
-    validations."""
-    print(f"run                                 first >= {top}   best  (step)    last  last-5 mean")
+    (the goal of the training ramp gives about 3.2), best, last, mean of the last five
+    validations, and the share of all validations at or above `top` (how steadily the
+    policy stays at the top)."""
+    width = max(36, *(len(Path(run_dir).name) for run_dir in run_dirs))
+    print(f"{'run':{width}s}first >= {top}   best  (step)    last  last-5 mean  share >= {top}")
     per_algo = defaultdict(list)
     for algo, dirs in group_by_algo(run_dirs).items():
         for run_dir in dirs:
@@ -168,16 +170,18 @@ def summary(run_dirs, top=3.0):
             returns = np.array([r["eval_return"] for r in rows])
             steps = np.array([int(r["step"]) for r in rows])
             first = steps[returns >= top][0] if (returns >= top).any() else None
-            stats = (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean())
+            stats = (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean(),
+                     (returns >= top).mean())
             per_algo[algo].append(stats)
-            print(f"{Path(run_dir).name:36s} {str(first or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
-                  f"  {stats[3]:6.3f}  {stats[4]:6.3f}")
+            print(f"{Path(run_dir).name:{width}s} {str(first or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
+                  f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
     for algo, rows in per_algo.items():
         firsts = [r[0] for r in rows if r[0] is not None]
-        last = np.array([r[3] for r in rows])
+        last, share = np.array([r[3] for r in rows]), np.array([r[5] for r in rows])
         print(f"{algo}: reached {top} in {len(firsts)}/{len(rows)} runs"
               + (f" (first at {min(firsts)}-{max(firsts)} steps)" if firsts else "")
-              + f"; last return {last.mean():.3f} ± {last.std(ddof=1) if len(last) > 1 else 0:.3f} (sd)")
+              + f"; last return {last.mean():.3f} ± {last.std(ddof=1) if len(last) > 1 else 0:.3f} (sd)"
+              + f"; share >= {top}: {share.mean():.2f}")
 
 
 def fig5b(run_dirs, path, env_id, seed):
