@@ -15,7 +15,7 @@ import plots
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
-EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 2}   # experiment -> its runs
+EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 4}   # experiment -> its runs
 
 
 def runs_of(experiment):
