@@ -37,11 +37,16 @@ class UsageError(Exception):
 
 
 # --- Policies -----------------------------------------------------------------------------------
+def read_settings(run_dir):
+    """The run's config.json, as train.py wrote it."""
+    return json.loads((Path(run_dir) / "config.json").read_text())
+
+
 def load_policy(run_dir):
     """The deterministic policy of a run, as a function obs -> env action, and its settings."""
     run_dir = Path(run_dir)
     try:
-        settings = json.loads((run_dir / "config.json").read_text())
+        settings = read_settings(run_dir)
         state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"])
     except (OSError, ValueError, KeyError) as err:
         raise UsageError(f"cannot read run {run_dir}: {err}") from None
@@ -130,8 +135,7 @@ def write_video(frames, path):
 def group_by_algo(run_dirs):
     groups = defaultdict(list)
     for run_dir in run_dirs:
-        settings = json.loads((Path(run_dir) / "config.json").read_text())
-        groups[settings["algo"]].append(run_dir)
+        groups[read_settings(run_dir)["algo"]].append(run_dir)
     return dict(sorted(groups.items()))
 
 
@@ -139,7 +143,7 @@ def group_by_setting(run_dirs):
     """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps)."""
     configs = {}
     for run_dir in run_dirs:
-        settings = json.loads((Path(run_dir) / "config.json").read_text())
+        settings = read_settings(run_dir)
         configs[run_dir] = dict(settings["config"], algo=settings["algo"])
     algos = sorted({c["algo"] for c in configs.values()})
     if len(algos) > 1:

@@ -233,7 +233,7 @@ def parser():
 
 
 def resume_job(run_dir, algo, steps):
-    """The job that continues run_dir, or None when it is already complete.
+    """(job, settings to record) that continue run_dir, or None when it is already complete.
 
     A folder with config.json but no checkpoint.pt and no progress.csv is a run that was
     planned and never started (a stopped multi-run command): it starts from step 0.
@@ -257,7 +257,7 @@ def resume_job(run_dir, algo, steps):
         print(f"{run_dir}: complete at {step} steps, nothing to do", file=sys.stderr)
         return None
     settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
-    return settings["algo"], settings["env"], cfg, run_dir, started, settings
+    return (settings["algo"], settings["env"], cfg, run_dir, started), settings
 
 
 def sweep_values(sweep, algo):
@@ -276,11 +276,11 @@ def sweep_values(sweep, algo):
 def plan(args):
     """Check everything and return the jobs; raises UsageError before any work starts."""
     if args.resume:
-        jobs = [job for run_dir in args.resume
-                if (job := resume_job(Path(run_dir), args.algo, args.steps)) is not None]
-        for *_, run_dir, _, settings in jobs:
-            (run_dir / "config.json").write_text(json.dumps(settings, indent=2))
-        return [job[:5] for job in jobs]
+        planned = [p for run_dir in args.resume
+                   if (p := resume_job(Path(run_dir), args.algo, args.steps)) is not None]
+        for job, settings in planned:
+            (job[3] / "config.json").write_text(json.dumps(settings, indent=2))
+        return [job for job, _ in planned]
 
     if args.algo is None:
         raise UsageError("--algo is required: one of " + ", ".join(sorted(ALGOS)))
