@@ -2,7 +2,8 @@
 
     python evaluate.py RUN_DIR                          # its deterministic policy, its env
     python evaluate.py RUN_DIR --env Laelaps-VaryingRamp-v0 --episodes 5
-    python evaluate.py --policy neutral --env Laelaps-Ramp10-v0      # the baseline row
+    python evaluate.py --policy neutral --env Laelaps-Ramp10-v0      # a baseline row
+    python evaluate.py --policy feedback --episodes 20   # the hand-made feedback baseline
     python evaluate.py RUN_DIR --video sac.gif          # an animated GIF, headless
     python evaluate.py RUN_DIR --gui                    # watch it in the PyBullet window
     python evaluate.py --interactive                    # drive the toe centres by hand
@@ -25,6 +26,7 @@ import numpy as np
 
 import envs
 import plots
+from envs.baselines import yaw_feedback
 from algos import ALGOS
 from algos.common import CHECKPOINT, load_checkpoint, to_env_action
 
@@ -252,7 +254,9 @@ def parser():
     p.add_argument("--env", help="env id to evaluate on (default: the run's own)")
     p.add_argument("--scenario", choices=sorted({s for s, _ in envs.ENV_IDS.values()}),
                    help="a Laelaps scenario instead of --env (e.g. varying, long)")
-    p.add_argument("--policy", choices=["neutral"], help="evaluate the neutral constant action")
+    p.add_argument("--policy", choices=["neutral", "feedback"],
+                   help="evaluate a baseline: the neutral constant action, or the hand-made yaw "
+                        "feedback of envs/baselines.py (Laelaps envs only)")
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=100, help="seed of the first episode")
     p.add_argument("--video", metavar="FILE.gif", help="record the first episode as a GIF")
@@ -317,12 +321,16 @@ def main(argv=None):
             print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
         if args.summary or args.fig4 or args.fig5a or args.fig5b or args.fig6:
             return 0
-        if args.policy == "neutral":
-            evaluate(neutral_policy(env_for(args, "Laelaps-Ramp10-v0")),
-                     env_for(args, "Laelaps-Ramp10-v0"), args.episodes, args.seed, args.video, args.gui)
+        if args.policy:
+            env_id = env_for(args, "Laelaps-Ramp10-v0")
+            if args.policy == "feedback" and not is_laelaps(env_id):
+                raise UsageError(f"--policy feedback steers Laelaps II; {env_id!r} is not a "
+                                 f"Laelaps env")
+            policy = neutral_policy(env_id) if args.policy == "neutral" else yaw_feedback
+            evaluate(policy, env_id, args.episodes, args.seed, args.video, args.gui)
             return 0
         if not args.runs:
-            raise UsageError("give a run folder, --policy neutral, or --interactive")
+            raise UsageError("give a run folder, --policy neutral|feedback, or --interactive")
         for run_dir in args.runs:
             policy, settings = load_policy(run_dir)
             print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")

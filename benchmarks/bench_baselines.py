@@ -1,73 +1,110 @@
-"""Baselines on every scenario: how far each gets, and why it stops.
+"""Baselines on every scenario: how often each reaches the goal, and why it stops.
 
-The neutral action (every centre mid-range), a few hand-picked constant actions, and one
-hand-made feedback policy that steers against the yaw; five seeds each. A learned policy
-has to beat the constant actions to show that learning helps; the feedback policy shows
-that steering with the observation can.
+First a random search for the best constant action on the training ramp: the neutral
+action and `--constants` actions drawn uniformly from the 8-D box, each on the same
+`--seeds` episode seeds (seeds from 50,000 on, which training never uses). Then the table:
+the neutral action, that best constant and the hand-made yaw feedback (envs/baselines.py)
+on every scenario, the same seeds each.
 
-Usage, from the repository root: python -m benchmarks.bench_baselines [--seeds N] [--env ID ...]
+With --reference-physics every episode runs at the authors' 1 ms physics step with
+PyBullet's default 50 solver iterations instead of the default 2.5 ms and 20: the check
+that the faster step leaves the task's outcomes as they are (docs/performance.md).
+
+Usage, from the repository root:
+    python -m benchmarks.bench_baselines [--seeds 20] [--constants 100] [--workers 2]
+                                         [--env ID ...] [--reference-physics]
 """
 import argparse
 from collections import Counter
+from multiprocessing import Pool
 
 import gymnasium as gym
 import numpy as np
 
 import envs
+from envs.baselines import POLICIES, constant, random_constants
+from robot.params import PHYSICS_DT
+
+FIRST_SEED = 50_000
+SEARCH_SEED = 0
+REFERENCE_PHYSICS = {"physics_dt": PHYSICS_DT, "solver_iterations": 50}   # the authors' step
 
 
-def legs(x_front, y_front, x_hind, y_hind):
-    """An action with the same centre on both front legs and on both hind legs."""
-    return np.array([x_front, y_front] * 2 + [x_hind, y_hind] * 2, dtype=np.float32)
-
-
-def yaw_feedback(obs, gain=3.0, rate_gain=0.3):
-    """Toes back, plus left toes forward and right toes back in proportion to the yaw."""
-    action = legs(-0.5, 0, -0.5, 0)
-    u = gain * (obs[2] + rate_gain * obs[5])
-    action[[0, 4]] -= u                    # LF, LH x_c
-    action[[2, 6]] += u                    # RF, RH x_c
-    return np.clip(action, -1.0, 1.0)
-
-
-POLICIES = {
-    "neutral": legs(0, 0, 0, 0),
-    "toes back": legs(-0.5, 0, -0.5, 0),
-    "hind toes back": legs(0, 0, -0.5, 0),
-    "front short, hind long": legs(0, 1, 0, -1),
-    "toes forward": legs(0.5, 0, 0.5, 0),
-    "yaw feedback": yaw_feedback,
-}
-
-
-def rollout(env_id, policy, seed):
-    env = gym.make(env_id)
+def episode(task):
+    """(env id, policy name or a constant action, seed, env kwargs) -> (return, distance,
+    reason, |yaw| after the first step)."""
+    env_id, policy, seed, physics = task
+    act = POLICIES[policy] if isinstance(policy, str) else constant(policy)
+    env = gym.make(env_id, **physics)
     obs, _ = env.reset(seed=seed)
-    ret, steps = 0.0, 0
+    ret, first_yaw = 0.0, None
     while True:
-        obs, r, terminated, truncated, info = env.step(policy(obs) if callable(policy) else policy)
-        ret, steps = ret + r, steps + 1
+        obs, r, terminated, truncated, info = env.step(act(obs))
+        ret += r
+        first_yaw = abs(float(obs[2])) if first_yaw is None else first_yaw
         if terminated or truncated:
             env.close()
-            return ret, info["distance"], info["termination_reason"] or "time limit", steps
+            return ret, info["distance"], info["termination_reason"] or "time limit", first_yaw
+
+
+def run_all(pool, tasks):
+    return pool.map(episode, tasks, chunksize=4)
+
+
+def search_constants(pool, n_constants, seeds, physics):
+    """Goals reached by the neutral action and each random constant on the training ramp."""
+    candidates = np.vstack([np.zeros((1, 8), np.float32), random_constants(n_constants, SEARCH_SEED)])
+    results = run_all(pool, [("Laelaps-Ramp10-v0", tuple(a), s, physics)
+                             for a in candidates for s in seeds])
+    goals = np.array([r[2] == "goal" for r in results]).reshape(len(candidates), len(seeds)).sum(1)
+    return candidates, goals
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--seeds", type=int, default=20, help="episode seeds per policy")
+    parser.add_argument("--constants", type=int, default=100, help="random constant actions")
+    parser.add_argument("--workers", type=int, default=2, help="episodes run in parallel")
     parser.add_argument("--env", nargs="+", default=list(envs.ENV_IDS), help="env ids (default: all)")
+    parser.add_argument("--reference-physics", action="store_true",
+                        help="the authors' 1 ms step with 50 solver iterations")
     args = parser.parse_args()
-    print("env id                   policy                   return (mean, min-max)  "
-          "distance [m]  goal  why it ended")
-    for env_id in args.env:
-        for name, policy in POLICIES.items():
-            runs = [rollout(env_id, policy, seed) for seed in range(args.seeds)]
-            ret = np.array([r[0] for r in runs])
-            dist = np.array([r[1] for r in runs])
-            reasons = Counter(r[2] for r in runs)
-            print(f"{env_id:24s} {name:24s} {ret.mean():5.2f} ({ret.min():5.2f} - {ret.max():5.2f})"
-                  f"    {dist.mean():9.2f}  {reasons['goal']}/{args.seeds}  "
-                  + ", ".join(f"{k} {v}" for k, v in reasons.most_common()))
+    for name in ("seeds", "constants", "workers"):
+        if getattr(args, name) < 1:
+            parser.error(f"--{name} must be at least 1")
+    unknown = [env_id for env_id in args.env if env_id not in envs.ENV_IDS]
+    if unknown:
+        parser.error(f"unknown env id {unknown[0]!r}; Laelaps ids: {', '.join(envs.ENV_IDS)}")
+    seeds = range(FIRST_SEED, FIRST_SEED + args.seeds)
+    physics = REFERENCE_PHYSICS if args.reference_physics else {}
+
+    with Pool(args.workers) as pool:
+        candidates, goals = search_constants(pool, args.constants, seeds, physics)
+        best = candidates[int(np.argmax(goals))]
+        print(f"random search on Laelaps-Ramp10-v0, {args.seeds} seeds: neutral {goals[0]}/{args.seeds}; "
+              f"best of the neutral and {args.constants} random constants {goals.max()}/{args.seeds}: "
+              f"{np.array2string(best, precision=2, separator=', ')}")
+        print("goals reached: number of constants " + ", ".join(
+            f"{k}: {c}" for k, c in enumerate(np.bincount(goals[1:], minlength=args.seeds + 1)) if c))
+        print()
+        print("| env | policy | return: mean (min - max) | distance [m] | goal | why it ended "
+              "| abs yaw after 1 s [rad]: goal / not |")
+        print("|---|---|---|---|---|---|---|")
+        policies = {"neutral": "neutral", "best constant": tuple(best),
+                    "hand-made feedback": "feedback"}
+        for env_id in args.env:
+            for label, policy in policies.items():
+                runs = run_all(pool, [(env_id, policy, s, physics) for s in seeds])
+                ret = np.array([r[0] for r in runs])
+                dist = np.array([r[1] for r in runs])
+                reasons = Counter(r[2] for r in runs)
+                yaw = [[r[3] for r in runs if (r[2] == "goal") == reached] for reached in (True, False)]
+                print(f"| {env_id.removeprefix('Laelaps-')} | {label} | {ret.mean():.2f} "
+                      f"({ret.min():.2f} - {ret.max():.2f}) | {dist.mean():.2f} | "
+                      f"{reasons['goal']}/{args.seeds} | "
+                      + ", ".join(f"{k} {v}" for k, v in reasons.most_common())
+                      + " | " + " / ".join(f"{np.mean(y):.3f}" if y else "-" for y in yaw) + " |",
+                      flush=True)
 
 
 if __name__ == "__main__":

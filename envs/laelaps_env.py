@@ -25,8 +25,12 @@ With reward="earlier", the authors' earlier variant: w_f Δx / cos(ramp pitch) �
 
 Terminated when |roll| > 0.3, |pitch| > 0.3 + |ground pitch|, |yaw| > 0.2 rad, |y| > 0.2 m,
 the physics state is not finite, or the goal is reached (the CoM has come
-`goal_distance` m forward: 3.2 m on the training ramp). Truncated by the time limit of
-the registration (gymnasium's TimeLimit).
+`goal_distance` m forward: 3.2 m on the training ramp). Checked every 10 ms inside the
+step, as in the authors' env: the step ends at the tick a condition is first met.
+Truncated by the time limit of the registration (gymnasium's TimeLimit).
+
+Reset: the authors' drop into the trot from toes at (0, -0.58), with the start's heading,
+placement and trot phase drawn from self.np_random (docs/env.md: why each).
 """
 import math
 
@@ -37,19 +41,25 @@ import pybullet as p
 from envs.gait import TROT, trot_targets
 from envs.terrain import SCENARIOS, build_terrain
 from robot.params import LEG_NAMES
-from robot.sim import Laelaps
+from robot.sim import DEFAULT_PHYSICS_DT, SOLVER_ITERATIONS, Laelaps
 
 # Action bounds of the paper, section 3.1.
 X_C_RANGE = (-0.1, 0.1)
 Y_C_RANGE = (-0.55, -0.52)
 # Termination thresholds of the authors' earlier code.
 MAX_ROLL, MAX_PITCH_OVER_SLOPE, MAX_YAW, MAX_LATERAL = 0.3, 0.3, 0.2, 0.2
-# Initial-state noise, uniform: trunk yaw (rad) and forward position (m) [chosen here].
-# With ±0.01 rad of yaw, hand-picked constant actions reached the top of the training
-# ramp on every seed; with ±0.05 rad (3 degrees of heading error) they do not, and a
-# policy must steer with feedback (docs/env.md, benchmarks/bench_baselines.py).
-INIT_YAW_NOISE, INIT_X_NOISE = 0.05, 0.01
-SETTLE_TIME = 0.25     # s standing on the initial centres before the first step
+# Termination is checked inside the step, as in the authors' env (its loop checks at every
+# iteration within the 1 s step): every TERMINATION_CHECK_EVERY s of simulated time.
+TERMINATION_CHECK_EVERY = 0.01
+# The authors' reset [earlier code]: the robot at its spawn pose with every toe at
+# (0, -0.58) in its hip frame, dropped into the trot after about 10 ms.
+SPAWN_TOE = (0.0, -0.58)
+DROP_TIME = 0.01
+# What a real start varies, uniform [chosen here; docs/env.md gives the reasons]: the robot
+# is set down by hand at the foot of the ramp, so its heading (rad), lateral and forward
+# position (m) are off by a little; and the trot begins at an arbitrary phase of its period
+# (in the authors' set-up the spawn and the planner's clock are separate ROS nodes).
+INIT_YAW_NOISE, INIT_Y_NOISE, INIT_X_NOISE = 0.1, 0.05, 0.01
 OBS_LIMIT = np.array([np.pi] * 3 + [100.0] * 3, dtype=np.float32)
 
 
@@ -85,7 +95,8 @@ class LaelapsEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     def __init__(self, scenario="ramp10", action_duration=1.0, reward="paper", w_f=1.0,
-                 w_d=2.0, render_mode=None, gait=TROT, sample_every=None):
+                 w_d=2.0, render_mode=None, gait=TROT, sample_every=None,
+                 physics_dt=DEFAULT_PHYSICS_DT, solver_iterations=SOLVER_ITERATIONS):
         if scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}")
         if reward not in ("paper", "earlier"):
@@ -102,10 +113,15 @@ class LaelapsEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
 
-        self.robot = Laelaps(gui=render_mode == "human")
+        self.robot = Laelaps(render_mode == "human", physics_dt, solver_iterations)
         build_terrain(self.robot.client, self.scenario)
         self.n_ticks = int(round(action_duration / self.robot.physics_dt))
+        if self.n_ticks < 1:
+            self.robot.close()
+            raise ValueError(f"action_duration {action_duration!r} s is shorter than one physics "
+                             f"tick of {self.robot.physics_dt} s")
         self.com_start = self.com_prev = np.zeros(3)
+        self.gait_phase = 0.0
         self._sliders = []
 
     # --- gymnasium API ---------------------------------------------------------------------
@@ -113,33 +129,34 @@ class LaelapsEnv(gym.Env):
         super().reset(seed=seed)
         yaw = self.np_random.uniform(-INIT_YAW_NOISE, INIT_YAW_NOISE)
         x = self.np_random.uniform(-INIT_X_NOISE, INIT_X_NOISE)
-        x_c, y_c = action_to_centres(np.zeros(8))
+        y = self.np_random.uniform(-INIT_Y_NOISE, INIT_Y_NOISE)
+        self.gait_phase = self.np_random.uniform(0.0, self.gait.T_traj)   # s into the period
         robot = self.robot
-        robot.reset(x_c, y_c, base_xyz=(x, 0.0, robot.standing_height(y_c.min()) + 1e-3),
+        toe_x, toe_y = SPAWN_TOE
+        robot.reset(toe_x, toe_y, base_xyz=(x, y, robot.standing_height(toe_y) + 1e-3),
                     base_rpy=(0.0, 0.0, yaw))
-        robot.set_toe_targets(x_c, y_c)
-        for _ in range(int(round(SETTLE_TIME / robot.physics_dt))):
+        robot.set_toe_targets(np.full(4, toe_x), np.full(4, toe_y))
+        for _ in range(int(round(DROP_TIME / robot.physics_dt))):
             robot.tick()
         robot.t = 0.0                          # the gait starts with the first step
         self.com_start = self.com_prev = robot.com()
-        return self._observation(), self._info(self.com_start, (0.0, 0.0), None, x_c, y_c)
+        return self._observation(), self._info(self.com_start, (0.0, 0.0), None,
+                                               np.full(4, toe_x), np.full(4, toe_y))
 
     def step(self, action):
         action = self._check_action(action)
         x_c, y_c = action_to_centres(action)
         robot = self.robot
-        targets = trot_targets(robot.t, self.n_ticks, robot.physics_dt, x_c, y_c, self.gait)
-        samples = self._run(targets)
-        com = robot.com()
-        obs = self._observation()
-        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(obs))):
+        targets = trot_targets(robot.t + self.gait_phase, self.n_ticks, robot.physics_dt, x_c, y_c,
+                               self.gait)
+        com, obs, reason, samples = self._run(targets)
+        if reason == "physics" or not np.all(np.isfinite(obs)):
             # A physics blow-up ends the episode; it must never crash a training run.
             info = self._info(com, (0.0, 0.0), "physics", x_c, y_c, samples)
             return np.zeros(6, np.float32), 0.0, True, False, info
         slope = self.scenario.slope(com[0])
         terms = reward_terms(com, self.com_prev, self.w_f, self.w_d, self.reward_variant, slope)
         self.com_prev = com
-        reason = self._termination_reason(com, slope)
         info = self._info(com, terms, reason, x_c, y_c, samples)
         return (np.clip(obs, -OBS_LIMIT, OBS_LIMIT), float(sum(terms)), reason is not None,
                 False, info)
@@ -188,26 +205,42 @@ class LaelapsEnv(gym.Env):
         return np.clip(a, -1.0, 1.0)
 
     def _run(self, targets):
-        """Run the step's ticks; with sample_every, record what Figs. 6a and 6b plot."""
+        """Run the step's ticks, checking termination every TERMINATION_CHECK_EVERY s.
+
+        Returns the CoM, the observation and the termination reason (None if the step ran
+        to its end) at the last tick run, and, with sample_every, what Figs. 6a and 6b plot.
+        """
         robot = self.robot
-        if self.sample_every is None:
-            robot.run(targets)
-            return None
-        chunk = max(1, int(round(self.sample_every / robot.physics_dt)))
-        samples = {"t": [], "rpy": [], "com": [], "motor_torques": []}
-        for k in range(0, len(targets), chunk):
-            robot.run(targets[k:k + chunk])
-            samples["t"].append(robot.t)
-            samples["rpy"].append(robot.rpy())
-            samples["com"].append(robot.com())
-            samples["motor_torques"].append(robot.motor_torques.copy())
-        return {key: np.array(value) for key, value in samples.items()}
+        check = max(1, int(round(TERMINATION_CHECK_EVERY / robot.physics_dt)))
+        sample = None if self.sample_every is None else \
+            max(1, int(round(self.sample_every / robot.physics_dt)))
+        chunk = check if sample is None else math.gcd(check, sample)
+        samples = None if sample is None else {"t": [], "rpy": [], "com": [], "motor_torques": []}
+        for k in range(chunk, len(targets) + chunk, chunk):
+            robot.run(targets[k - chunk:k])
+            com = robot.com()
+            if samples is not None and k % sample == 0:
+                samples["t"].append(robot.t)
+                samples["rpy"].append(robot.rpy())
+                samples["com"].append(com)
+                samples["motor_torques"].append(robot.motor_torques.copy())
+            if k % check == 0 or k >= len(targets):
+                reason = self._termination_reason(com)
+                if reason is not None:
+                    break
+        if samples is not None:
+            samples = {key: np.array(value) for key, value in samples.items()}
+        return com, self._observation(), reason, samples
 
     def _observation(self):
         return np.concatenate([self.robot.rpy(), self.robot.angular_velocity()]).astype(np.float32)
 
-    def _termination_reason(self, com, slope):
-        roll, pitch, yaw = self.robot.rpy()
+    def _termination_reason(self, com):
+        rpy = self.robot.rpy()
+        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(rpy))):
+            return "physics"
+        roll, pitch, yaw = rpy
+        slope = self.scenario.slope(com[0])
         if com[0] - self.com_start[0] >= self.scenario.goal_distance:
             return "goal"
         if abs(roll) > MAX_ROLL:

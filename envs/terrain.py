@@ -3,7 +3,8 @@
 Built like the authors' Gazebo ramp world (mastns/Laelaps2_DDPG, laelaps_gazebo/worlds):
 a flat block, then inclined blocks 1.524 m long and 1.524 m wide. Their "10 degree"
 blocks were pitched 0.2 rad (11.5 degrees); the paper says 10 degrees, and 10 is used
-here (docs/errata.md).
+here (docs/errata.md). The blocks are of the ramps' material (robot.params.RAMP_FRICTION,
+slicker than the floor); the infinite plane under them is the lab floor.
 
 Side view of the training ramp (x forward, z up):
 
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from robot.params import FRICTION
+from robot.params import RAMP_FRICTION
 from robot.sim import add_flat_ground
 
 BLOCK_LENGTH = 1.524       # m, one ramp block of the authors' world [world]
@@ -85,14 +86,14 @@ SCENARIOS = {
 
 
 def _add_box(client, half_extents, position, pitch):
-    """A static box; pitch > 0 raises its +x end."""
+    """A static box of the ramps' material; pitch > 0 raises its +x end."""
     shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half_extents, physicsClientId=client)
     visual = p.createVisualShape(p.GEOM_BOX, halfExtents=half_extents,
                                  rgbaColor=(0.55, 0.45, 0.35, 1), physicsClientId=client)
     # A rotation by −pitch about +y lifts the +x end.
     orn = p.getQuaternionFromEuler((0.0, -pitch, 0.0))
     body = p.createMultiBody(0, shape, visual, position, orn, physicsClientId=client)
-    p.changeDynamics(body, -1, lateralFriction=FRICTION, physicsClientId=client)
+    p.changeDynamics(body, -1, lateralFriction=RAMP_FRICTION, physicsClientId=client)
     return body
 
 

@@ -1,20 +1,25 @@
 """Leg kinematics of Laelaps II and the parallelogram that drives the knee.
 
-Convention (the authors' own, from toe4_ellipse_publisher.cpp): the toe (x, y) is given
-in the hip frame O_H, x forward, y up, so a toe below the hip has y < 0. Angles are
-measured from the downward vertical, positive when the link swings forward:
+Convention: the toe (x, y) is given in the hip frame O_H, x FORWARD (the walking
+direction), y up, so a toe below the hip has y < 0. Angles are measured from the
+downward vertical, positive when the link swings forward. Laelaps II's knees point
+forward, ahead of the hip-toe line:
 
-        hip o----------> x                theta_hip:  femur angle to the vertical
-             \\  theta_hip (here < 0)      theta_knee: tibia angle to the vertical
-              \\ L1 = 0.25                            (= the knee-motor angle, below)
-         knee o                           theta = theta_knee - theta_hip:
-               \\__                                    the relative knee angle
-                   \\__ L2 = 0.35                      (0 = straight leg)
-                       o toe
+        hip o                      theta_hip:  femur angle to the vertical (here > 0)
+            |\\  L1 = 0.25          theta_knee: tibia angle to the vertical (here < 0)
+            | \\                                (= the knee-motor angle, below)
+            |  o knee              theta = theta_knee - theta_hip:
+            | /                                the relative knee angle
+            |/  L2 = 0.35                      (0 = straight leg, < 0 = bent)
+            o toe
         y (up)
+        +---------> x (forward, the walking direction)
 
-With theta > 0 the knee lies behind the hip-toe line: Laelaps II's knees point
-backwards.
+Trap: the authors' IK (toe4_ellipse_publisher.cpp) is written in the Gazebo model's
+frame, whose x points BACKWARDS (that robot walks towards -x), with the + branch of the
+square root. Read with x forward, the same formulas give knees pointing backwards: a
+fore-aft mirror of the robot (docs/errata.md). Here x forward and the − branch: every
+x and every angle is the authors' times −1, and the knee is where theirs is.
 
 Forward kinematics:
     x =   L1 sin(theta_hip) + L2 sin(theta_knee)
@@ -40,8 +45,8 @@ def leg_fk(theta_hip, theta_knee):
 def leg_ik(x, y):
     """Hip- and knee-motor angles (theta_hip, theta_knee) that put the toe at (x, y) in O_H.
 
-    Law of cosines for the relative knee angle, with the knee bent backwards (theta >= 0):
-        c = (x² + y² − L1² − L2²) / (2 L1 L2),   theta = atan2(+√(1 − c²), c)
+    Law of cosines for the relative knee angle, with the knee bent forwards (theta <= 0):
+        c = (x² + y² − L1² − L2²) / (2 L1 L2),   theta = atan2(−√(1 − c²), c)
         theta_hip  = atan2(y, x) − atan2(L2 sin theta, L1 + L2 cos theta) + π/2
         theta_knee = theta + theta_hip
     Raises ValueError if a point is out of reach (|c| > 1).
@@ -54,7 +59,7 @@ def leg_ik(x, y):
             f"{np.round(y, 4).tolist()}) m at distance {np.round(reach, 4).tolist()} m from "
             f"the hip; the leg reaches from {abs(L2 - L1):.2f} to {L1 + L2:.2f} m"
         )
-    s = np.sqrt(1.0 - c * c)
+    s = -np.sqrt(1.0 - c * c)                # the − branch: knee ahead of the hip-toe line
     theta = np.arctan2(s, c)
     theta_hip = np.arctan2(y, x) - np.arctan2(L2 * s, L1 + L2 * c) + 0.5 * np.pi
     return theta_hip, theta + theta_hip

@@ -6,7 +6,7 @@
   <material name="black"><color rgba="0.1 0.1 0.1 1"/></material>
   <link name="trunk">
     <inertial>
-      <origin xyz="-0.01 0 0"/>
+      <origin xyz="0.01 0 0"/>
       <mass value="40"/>
       <inertia ixx="0.87" iyy="1.23" izz="2.03" ixy="0" ixz="0" iyz="0"/>
     </inertial>
@@ -40,7 +40,7 @@
   </joint>
   <link name="LF_tibia">
     <inertial>
-      <origin xyz="0.034 0 -0.113"/>
+      <origin xyz="-0.034 0 -0.113"/>
       <mass value="0.583"/>
       <inertia ixx="0.00802" iyy="0.00802" izz="0.0001" ixy="0" ixz="0" iyz="0"/>
     </inertial>
@@ -55,7 +55,7 @@
     <child link="LF_tibia"/>
     <origin xyz="0 0 -0.25"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="0" upper="1.57" effort="1000" velocity="100"/>
+    <limit lower="-1.57" upper="0" effort="1000" velocity="100"/>
   </joint>
   <link name="LF_foot">
     <inertial>
@@ -99,7 +99,7 @@
   </joint>
   <link name="RF_tibia">
     <inertial>
-      <origin xyz="0.034 0 -0.113"/>
+      <origin xyz="-0.034 0 -0.113"/>
       <mass value="0.583"/>
       <inertia ixx="0.00802" iyy="0.00802" izz="0.0001" ixy="0" ixz="0" iyz="0"/>
     </inertial>
@@ -114,7 +114,7 @@
     <child link="RF_tibia"/>
     <origin xyz="0 0 -0.25"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="0" upper="1.57" effort="1000" velocity="100"/>
+    <limit lower="-1.57" upper="0" effort="1000" velocity="100"/>
   </joint>
   <link name="RF_foot">
     <inertial>
@@ -158,7 +158,7 @@
   </joint>
   <link name="LH_tibia">
     <inertial>
-      <origin xyz="0.034 0 -0.113"/>
+      <origin xyz="-0.034 0 -0.113"/>
       <mass value="0.583"/>
       <inertia ixx="0.00802" iyy="0.00802" izz="0.0001" ixy="0" ixz="0" iyz="0"/>
     </inertial>
@@ -173,7 +173,7 @@
     <child link="LH_tibia"/>
     <origin xyz="0 0 -0.25"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="0" upper="1.57" effort="1000" velocity="100"/>
+    <limit lower="-1.57" upper="0" effort="1000" velocity="100"/>
   </joint>
   <link name="LH_foot">
     <inertial>
@@ -217,7 +217,7 @@
   </joint>
   <link name="RH_tibia">
     <inertial>
-      <origin xyz="0.034 0 -0.113"/>
+      <origin xyz="-0.034 0 -0.113"/>
       <mass value="0.583"/>
       <inertia ixx="0.00802" iyy="0.00802" izz="0.0001" ixy="0" ixz="0" iyz="0"/>
     </inertial>
@@ -232,7 +232,7 @@
     <child link="RH_tibia"/>
     <origin xyz="0 0 -0.25"/>
     <axis xyz="0 -1 0"/>
-    <limit lower="0" upper="1.57" effort="1000" velocity="100"/>
+    <limit lower="-1.57" upper="0" effort="1000" velocity="100"/>
   </joint>
   <link name="RH_foot">
     <inertial>

@@ -23,7 +23,10 @@ LEG_NAMES = ("LF", "RF", "LH", "RH")
 TRUNK_MASS = 40.0                      # kg [xacro]
 TRUNK_INERTIA = (0.87, 1.23, 2.03)     # Ixx (roll), Iyy (pitch), Izz (yaw), kg m^2 [xacro]
 TRUNK_SIZE = (0.6, 0.5, 0.1)           # collision box length x width x height, m [xacro]
-TRUNK_COM_X = -0.01                    # CoM 0.01 m behind the trunk centre [xacro]
+# Trap: the Gazebo model walks towards its -x, so every fore-aft value of the xacro files
+# changes sign here, where x points forward (robot/kinematics.py, docs/errata.md).
+TRUNK_COM_X = 0.01                     # CoM 0.01 m AHEAD of the trunk centre, midway between
+                                       # the hips (xacro com_pos = -0.01 with x backwards)
 
 # Hip positions relative to the trunk origin, m [xacro]: front hips 0.30 ahead,
 # hind hips 0.28 behind (0.58 apart), left-right spacing 0.40.
@@ -51,7 +54,8 @@ TOTAL_MASS = TRUNK_MASS + 4 * LEG_MASS           # 46.1 kg [derived]
 FEMUR_IZZ = 0.00302          # kg m^2, about the femur's own CoM [xacro]
 FEMUR_COM = 0.109            # m down the femur from the hip [xacro]
 TIBIA_IZZ = 0.00802          # kg m^2 [xacro]
-TIBIA_COM = (0.034, -0.113)  # m in the tibia frame (forward, up) from the knee [xacro]
+TIBIA_COM = (-0.034, -0.113)  # m in the tibia frame (forward, up) from the knee [xacro: +0.034
+                              # along its backward-pointing x]
 
 # --- Leg spring: the "tendon-like part", a prismatic joint (paper section 2.2) ----------
 SPRING_K = 26480.0           # N/m [paper 2.2]
@@ -60,7 +64,7 @@ SPRING_TRAVEL = 0.05         # m; at rest on its upper limit, no preload [xacro]
 
 # --- Joint limits (Gazebo model) [xacro] --------------------------------------------------
 MOTOR_ANGLE_LIMIT = 1.25     # |hip motor| and |knee motor| angle, rad
-KNEE_JOINT_LIMITS = (0.0, 1.57)   # relative knee angle q_knee, rad
+KNEE_JOINT_LIMITS = (-1.57, 0.0)  # relative knee angle q_knee, rad (xacro 0 to 1.57, x backwards)
 
 # --- Actuators (paper section 2.1) ---------------------------------------------------------
 MAX_TORQUE = 50.0                          # Nm, hip and knee [paper 2.1]
@@ -73,7 +77,15 @@ PID_I = 1.0
 PID_D = 10.0
 
 # --- Contact and physics [world] -----------------------------------------------------------
-FRICTION = 1.2               # ground and foot Coulomb friction coefficient
+FRICTION = 1.2               # foot-ground Coulomb friction coefficient of the lab floor [world]
+# Trap: Gazebo's ODE takes the SMALLER of the two surfaces' mu (1.2 on foot and ground: 1.2);
+# Bullet MULTIPLIES the two bodies' lateralFriction (1.2 on both would be 1.44). So the feet
+# carry 1.0 and every ground surface its foot-ground coefficient: the product is that
+# coefficient, as in Gazebo for any surface no grippier than the foot's 1.2.
+FOOT_LATERAL_FRICTION = 1.0
+# A ramp is a board laid on the lab floor, with a surface of its own: foot-ramp coefficient
+# 0.8, the value of the authors' 2-D model of Laelaps II [kostasmach/Laelaps-II-simulator].
+RAMP_FRICTION = 0.8
 CONTACT_STIFFNESS = 3e5      # N/m
 CONTACT_DAMPING = 1e3        # N s/m
 PHYSICS_DT = 0.001           # s, 1 kHz [world]; the simulation's default is robot.sim.DEFAULT_PHYSICS_DT

@@ -10,8 +10,16 @@ Each physics tick (robot.tick or robot.run):
 PyBullet traps handled here:
   - Every joint comes with a velocity motor that holds it still; it is switched off
     once (force 0), or the torques below would fight it.
-  - TORQUE_CONTROL lasts one stepSimulation only: motor torques and spring forces are
-    sent every tick, so PyBullet's numSubSteps cannot be used.
+  - TORQUE_CONTROL lasts one stepSimulation call: motor torques and spring forces are
+    sent before every tick. (With numSubSteps = n, one call applies the torque on all n
+    sub-steps: it works, but holds the controller's output n ticks and so slows the
+    control rate, which changes the gait; it is not used here.)
+  - Bullet multiplies the two bodies' lateralFriction (Gazebo takes the smaller): the
+    feet carry 1.0, so a surface's own value is the foot-ground coefficient
+    (params.FOOT_LATERAL_FRICTION).
+  - contactBreakingThreshold (setPhysicsEngineParameter) is a C global of the pybullet
+    module, not a per-client setting: changing it for one robot changes every client
+    in the process. It is left at its default here.
   - PyBullet's base position is the trunk's centre of mass, not the URDF link origin.
   - No global state: every call names this object's client, so several robots (several
     envs, a GUI and tests) live side by side in one process.
@@ -58,11 +66,11 @@ DEFAULT_PHYSICS_DT = 0.0025
 SOLVER_ITERATIONS = 20
 
 
-def add_flat_ground(client):
-    """A static infinite plane at z = 0 with the authors' ground friction; returns its id."""
+def add_flat_ground(client, friction=P.FRICTION):
+    """A static infinite plane at z = 0; friction is the foot-ground coefficient. Returns its id."""
     shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
     ground = p.createMultiBody(0, shape, physicsClientId=client)
-    p.changeDynamics(ground, -1, lateralFriction=P.FRICTION, physicsClientId=client)
+    p.changeDynamics(ground, -1, lateralFriction=friction, physicsClientId=client)
     return ground
 
 
@@ -94,7 +102,7 @@ class Laelaps:
             p.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0,
                              physicsClientId=c)
         for foot in self.feet:
-            p.changeDynamics(self.body, foot, lateralFriction=P.FRICTION,
+            p.changeDynamics(self.body, foot, lateralFriction=P.FOOT_LATERAL_FRICTION,
                              contactStiffness=P.CONTACT_STIFFNESS,
                              contactDamping=P.CONTACT_DAMPING, physicsClientId=c)
         self.pid = MotorPID(physics_dt)
@@ -126,7 +134,7 @@ class Laelaps:
         if base_xyz is None:
             base_xyz = (0.0, 0.0, self.standing_height(toe_y.min()) + 1e-3)
         orn = p.getQuaternionFromEuler(base_rpy)
-        # PyBullet places the base by its centre of mass, TRUNK_COM_X (−0.01 m) along the
+        # PyBullet places the base by its centre of mass, TRUNK_COM_X (+0.01 m) along the
         # trunk's x axis from the URDF origin.
         com = np.array(base_xyz) + np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3) @ \
             np.array([P.TRUNK_COM_X, 0.0, 0.0])

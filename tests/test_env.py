@@ -6,7 +6,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs
-from envs.laelaps_env import LaelapsEnv, action_to_centres, reward_terms
+from envs.laelaps_env import (INIT_Y_NOISE, INIT_YAW_NOISE, LaelapsEnv, action_to_centres,
+                               reward_terms)
 
 NEUTRAL = np.zeros(8, dtype=np.float32)
 
@@ -67,14 +68,38 @@ def test_earlier_variant_measures_progress_along_the_slope():
     assert forward == pytest.approx(1 / np.cos(np.radians(10)))
 
 
-def test_neutral_trot_on_flat_ground_reaches_the_goal(flat):
-    flat.reset(seed=0)
+def test_neutral_trot_on_flat_ground_ends_within_a_centimetre_past_the_goal(flat):
+    # Termination is checked every 10 ms inside the 1 s step, as in the authors' env: the
+    # episode ends as the CoM crosses the goal, not up to a second of trotting later.
+    _, info = flat.reset(seed=0)
+    ret = 0.0
     for _ in range(20):
-        _, _, terminated, truncated, info = flat.step(NEUTRAL)
+        _, r, terminated, truncated, info = flat.step(NEUTRAL)
+        ret += r
         if terminated:
             break
     assert info["termination_reason"] == "goal" and info["reached_goal"]
-    assert info["distance"] >= flat.scenario.goal_distance
+    assert 0.0 <= info["distance"] - flat.scenario.goal_distance < 0.01
+    assert info["t_sim"] % 1.0 > 0.0                    # it ended inside a step
+    # Eq. (4) summed over the episode: the forward distance less twice the net drift to +y.
+    assert ret == pytest.approx(info["distance"] - 2.0 * (info["com"][1] - flat.com_start[1]))
+
+
+def test_reset_drops_the_robot_into_the_trot_from_the_authors_spawn_pose(flat):
+    _, info = flat.reset(seed=0)
+    np.testing.assert_allclose(info["toe_centres"], [0.0, -0.58] * 4)    # every toe at (0, -0.58)
+    assert info["t_sim"] == 0.0                                          # the gait starts now
+    assert 0.0 <= flat.gait_phase < flat.gait.T_traj
+
+
+def test_seeds_vary_heading_placement_and_the_trots_phase(flat):
+    starts = []
+    for seed in range(5):
+        obs, info = flat.reset(seed=seed)
+        starts.append((obs[2], info["com"][1], flat.gait_phase))
+    yaw, y, phase = np.array(starts).T
+    assert len(set(np.round(yaw, 6))) == len(set(np.round(y, 6))) == len(set(phase)) == 5
+    assert np.abs(yaw).max() <= INIT_YAW_NOISE + 0.01 and np.abs(y).max() <= INIT_Y_NOISE + 0.01
 
 
 def place(env, xyz=None, rpy=(0.0, 0.0, 0.0), velocity=None):
@@ -122,11 +147,6 @@ def test_same_seed_and_actions_give_identical_trajectories():
         return np.array(trace)
 
     np.testing.assert_array_equal(episode(), episode())
-
-
-def test_seeds_change_the_initial_heading(flat):
-    yaws = {round(float(flat.reset(seed=s)[0][2]), 6) for s in range(5)}
-    assert len(yaws) == 5
 
 
 @pytest.mark.parametrize("bad, match", [(np.full(8, np.nan), "finite"), (np.zeros(7), "shape"),
@@ -190,6 +210,11 @@ def test_two_hundred_resets_keep_memory_flat(flat):
     for seed in range(200):
         flat.reset(seed=seed)
     assert rss_mb() - before < 5.0
+
+
+def test_an_action_shorter_than_one_physics_tick_is_refused():
+    with pytest.raises(ValueError, match="shorter than one physics tick"):
+        LaelapsEnv("flat", action_duration=0.001)
 
 
 def test_unknown_scenario_and_reward_raise():

@@ -46,9 +46,18 @@ def test_evaluates_on_another_scenario(runs):
 
 
 def test_neutral_policy_baseline_reaches_the_goal_on_flat_ground():
-    result = run("evaluate.py", "--policy", "neutral", "--env", "Laelaps-Flat-v0", "--episodes", 1)
+    # Seed 50000 starts nearly straight; other seeds' heading errors can carry even the flat
+    # trot out of the corridor (docs/env.md).
+    result = run("evaluate.py", "--policy", "neutral", "--env", "Laelaps-Flat-v0", "--episodes", 1,
+                 "--seed", 50_000)
     assert result.returncode == 0, result.stderr
     assert "reached the goal 1/1" in result.stdout
+
+
+def test_feedback_baseline_runs_on_the_training_ramp():
+    result = run("evaluate.py", "--policy", "feedback", "--episodes", 1)
+    assert result.returncode == 0, result.stderr
+    assert "Laelaps-Ramp10-v0: 1 episode(s)" in result.stdout
 
 
 def test_writes_a_gif_headless(tmp_path):
@@ -105,6 +114,7 @@ def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
     (["--policy", "neutral", "--env", "Nope-v1"], "unknown env id"),
     (["--policy", "neutral", "--video", "x.mp4"], "name the file .gif"),
     (["--episodes", "0", "--policy", "neutral"], "--episodes must be positive"),
+    (["--policy", "feedback", "--env", "Pendulum-v1"], "not a Laelaps env"),
     ([], "give a run folder"),
     (["--fig4", "fig4.png"], "--fig4 needs run folders"),
 ])

@@ -1,7 +1,9 @@
-"""Leg kinematics and the knee's parallelogram, in the authors' convention.
+"""Leg kinematics and the knee's parallelogram.
 
-x forward, y up in the hip frame; angles from the downward vertical, positive forward;
-theta_knee is the knee-motor angle = the tibia's absolute angle (see robot/kinematics.py).
+x forward (the walking direction), y up in the hip frame; angles from the downward
+vertical, positive forward; theta_knee is the knee-motor angle = the tibia's absolute
+angle. The authors' formulas have x backwards: here every x and angle is theirs times −1
+(see robot/kinematics.py).
 """
 import numpy as np
 import pytest
@@ -31,34 +33,37 @@ def test_fk_undoes_ik_over_the_whole_action_region():
 
 
 def test_ik_undoes_fk_for_bent_legs():
-    theta_hip = np.linspace(-0.8, 0.6, 15)
-    theta_knee = theta_hip + np.linspace(0.1, 1.5, 15)
+    theta_hip = np.linspace(-0.6, 0.8, 15)
+    theta_knee = theta_hip - np.linspace(0.1, 1.5, 15)          # knee bent forwards
     back = leg_ik(*leg_fk(theta_hip, theta_knee))
     np.testing.assert_allclose(back, (theta_hip, theta_knee), atol=1e-9)
 
 
 def test_check_value_toe_straight_below_the_hip():
-    # laelaps-facts.md quotes "about -0.306 and 0.216 rad"; exactly -0.3075 and 0.2179.
+    # laelaps-facts.md quotes "about -0.306 and 0.216 rad" with the authors' x backwards;
+    # with x forward both signs flip: exactly 0.3075 and -0.2179.
     theta_hip, theta_knee = leg_ik(0.0, -0.58)
-    assert theta_hip == pytest.approx(-0.306, abs=2e-3)
-    assert theta_knee == pytest.approx(0.216, abs=2e-3)
+    assert theta_hip == pytest.approx(0.306, abs=2e-3)
+    assert theta_knee == pytest.approx(-0.216, abs=2e-3)
     # The femur and tibia then lean equally far from the vertical, in opposite directions.
     assert L1 * np.sin(theta_hip) == pytest.approx(-L2 * np.sin(theta_knee))
 
 
-def test_knee_bends_backwards_like_laelaps_over_the_action_region():
+def test_knee_points_forward_like_laelaps_over_the_action_region():
     theta_hip, theta_knee = leg_ik(X, Y)
     _, q_knee = motor_to_joint_angles(theta_hip, theta_knee)
-    assert np.all(q_knee > 0)                          # bent, never straight or inverted
-    knee_x = L1 * np.sin(theta_hip)
-    assert np.all(knee_x < X * L1 / np.hypot(X, Y) + 1e-12)   # knee behind the hip-toe line
+    assert np.all(q_knee < 0)                          # bent, never straight or inverted
+    knee_x, knee_y = L1 * np.sin(theta_hip), -L1 * np.cos(theta_hip)
+    # The knee lies ahead of the hip-toe line: on the forward side of the line's normal.
+    ahead = (knee_x * -Y + knee_y * X) / np.hypot(X, Y)
+    assert np.all(ahead > 0.05)
 
 
 def test_joint_angles_stay_inside_the_model_limits_over_the_action_region():
     theta_hip, theta_knee = leg_ik(X, Y)
     _, q_knee = motor_to_joint_angles(theta_hip, theta_knee)
     assert np.all(np.abs(theta_hip) < 1.25) and np.all(np.abs(theta_knee) < 1.25)
-    assert np.all((q_knee > 0) & (q_knee < 1.57))
+    assert np.all((q_knee > -1.57) & (q_knee < 0))
 
 
 @pytest.mark.parametrize("x, y", [(0.0, -(L1 + L2) - 0.01), (0.0, -0.05), (0.7, 0.0)])

@@ -45,6 +45,79 @@ def test_joint_limits_are_the_gazebo_models(robot):
     assert info["LH_spring"] == pytest.approx((0.0, P.SPRING_TRAVEL))
 
 
+def in_trunk_frame(robot, world_point):
+    """A world point in the trunk frame (origin at the trunk's URDF origin, x forward)."""
+    origin, orn = robot.base_pose()
+    rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+    return rot.T @ (np.asarray(world_point) - origin)
+
+
+def link_origin(robot, link):
+    """World position of a link's URDF frame: for femur and tibia, their hip and knee joint."""
+    return p.getLinkState(robot.body, link, computeForwardKinematics=True,
+                          physicsClientId=robot.client)[4]
+
+
+def test_every_knee_points_in_the_direction_the_robot_walks(robot):
+    robot.reset(0.0, NEUTRAL_Y)
+    start = robot.base_pose()[0]
+    trace = trot(robot, 2.0, 0.0, NEUTRAL_Y)
+    walked = in_trunk_frame(robot, trace["xyz"][-1]) - in_trunk_frame(robot, start)
+    assert walked[0] > 0.5                           # the trot goes to the trunk's +x
+    for leg in range(4):
+        tibia = robot.feet[leg] - 1
+        femur = tibia - 1
+        hip, knee = in_trunk_frame(robot, link_origin(robot, femur)), \
+            in_trunk_frame(robot, link_origin(robot, tibia))
+        assert knee[0] - hip[0] > 0.05               # the knee sits ahead of its hip
+
+
+def test_trunk_centre_of_mass_lies_midway_between_front_and_hind_hips(robot):
+    robot.reset(0.0, NEUTRAL_Y)
+    com, _ = p.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)
+    hips = [in_trunk_frame(robot, link_origin(robot, robot.feet[leg] - 2)) for leg in range(4)]
+    midway = (np.mean([h[0] for h in hips[:2]]) + np.mean([h[0] for h in hips[2:]])) / 2
+    assert in_trunk_frame(robot, com)[0] == pytest.approx(midway, abs=1e-6)   # float32 links
+    assert midway == pytest.approx(0.01)             # 0.30 ahead, 0.28 behind the origin
+
+
+def test_foot_ground_friction_is_the_product_bullet_uses(robot):
+    # Bullet multiplies the two lateralFriction values; Gazebo took the smaller, 1.2.
+    ground = add_flat_ground(robot.client)
+    foot = p.getDynamicsInfo(robot.body, robot.feet[0], physicsClientId=robot.client)[1]
+    floor = p.getDynamicsInfo(ground, -1, physicsClientId=robot.client)[1]
+    assert foot * floor == pytest.approx(P.FRICTION)
+
+
+def slides(friction, slope):
+    """Does a block carrying the feet's friction slide down a plane of the given friction?"""
+    client = p.connect(p.DIRECT)
+    p.setGravity(0, 0, -P.GRAVITY, physicsClientId=client)
+    plane = add_flat_ground(client, friction)
+    tilt = p.getQuaternionFromEuler((0.0, -np.arctan(slope), 0.0))
+    p.resetBasePositionAndOrientation(plane, (0, 0, 0), tilt, physicsClientId=client)
+    # A flat block (0.2 x 0.2 x 0.04 m): it slides long before it could tip over.
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=[0.1, 0.1, 0.02], physicsClientId=client)
+    on_plane = p.multiplyTransforms((0, 0, 0), tilt, (0, 0, 0.02), (0, 0, 0, 1))[0]
+    box = p.createMultiBody(1.0, shape, basePosition=on_plane, baseOrientation=tilt,
+                            physicsClientId=client)
+    p.changeDynamics(box, -1, lateralFriction=P.FOOT_LATERAL_FRICTION, physicsClientId=client)
+    start = np.array(p.getBasePositionAndOrientation(box, physicsClientId=client)[0])
+    for _ in range(500):
+        p.stepSimulation(physicsClientId=client)
+    moved = np.linalg.norm(np.array(p.getBasePositionAndOrientation(box, physicsClientId=client)[0])
+                           - start)
+    p.disconnect(client)
+    return moved > 0.01
+
+
+@pytest.mark.parametrize("friction", [P.FRICTION, P.RAMP_FRICTION])
+def test_effective_friction_coefficient_is_the_surfaces_own(friction):
+    # A block stays put on a slope whose tangent is below mu, and slides above it.
+    assert not slides(friction, 0.9 * friction)
+    assert slides(friction, 1.1 * friction)
+
+
 def test_motor_names_go_leg_by_leg_hip_then_knee():
     assert MOTOR_NAMES[:4] == ("LF_hip", "LF_knee", "RF_hip", "RF_knee")
 
@@ -129,7 +202,7 @@ def test_trot_on_flat_ground_for_ten_seconds(robot):
     distance = trace["xyz"][-1, 0] - trace["xyz"][0, 0]
     assert np.abs(roll).max() < 0.3 and np.abs(pitch).max() < 0.3          # never fell
     assert trace["xyz"][:, 2].min() > 0.4
-    assert distance / 10.0 >= 0.5 * TROT.v
+    assert distance / 10.0 >= 0.8 * TROT.v           # 0.91 measured; 0.62 with knees mirrored
     assert np.abs(yaw).max() < 0.2
     assert np.abs(trace["tau"]).max() <= P.MAX_TORQUE + 1e-9
 
