@@ -107,6 +107,7 @@ class LaelapsEnv(gym.Env):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
         self.scenario = SCENARIOS[scenario]
+        self.goal_distance = self.scenario.goal_distance
         self.action_duration, self.reward_variant = action_duration, reward
         self.w_f, self.w_d, self.gait = w_f, w_d, gait
         self.render_mode, self.sample_every = render_mode, sample_every
@@ -216,18 +217,23 @@ class LaelapsEnv(gym.Env):
             max(1, int(round(self.sample_every / robot.physics_dt)))
         chunk = check if sample is None else math.gcd(check, sample)
         samples = None if sample is None else {"t": [], "rpy": [], "com": [], "motor_torques": []}
-        for k in range(chunk, len(targets) + chunk, chunk):
-            robot.run(targets[k - chunk:k])
+        ticks, com, reason = 0, None, None
+
+        def stop():
+            """Called by robot.run every `chunk` ticks and after the last: True ends the step."""
+            nonlocal ticks, com, reason
+            ticks += chunk
             com = robot.com()
-            if samples is not None and k % sample == 0:
+            if samples is not None and ticks % sample == 0:
                 samples["t"].append(robot.t)
                 samples["rpy"].append(robot.rpy())
                 samples["com"].append(com)
                 samples["motor_torques"].append(robot.motor_torques.copy())
-            if k % check == 0 or k >= len(targets):
+            if ticks % check == 0 or ticks >= len(targets):
                 reason = self._termination_reason(com)
-                if reason is not None:
-                    break
+            return reason is not None
+
+        robot.run(targets, chunk, stop)
         if samples is not None:
             samples = {key: np.array(value) for key, value in samples.items()}
         return com, self._observation(), reason, samples
@@ -236,12 +242,12 @@ class LaelapsEnv(gym.Env):
         return np.concatenate([self.robot.rpy(), self.robot.angular_velocity()]).astype(np.float32)
 
     def _termination_reason(self, com):
-        rpy = self.robot.rpy()
-        if not (np.all(np.isfinite(com)) and np.all(np.isfinite(rpy))):
+        roll, pitch, yaw = self.robot.rpy()
+        x, y = float(com[0]), float(com[1])
+        if not all(map(math.isfinite, (x, y, float(com[2]), roll, pitch, yaw))):
             return "physics"
-        roll, pitch, yaw = rpy
-        slope = self.scenario.slope(com[0])
-        if com[0] - self.com_start[0] >= self.scenario.goal_distance:
+        slope = self.scenario.slope(x)
+        if x - self.com_start[0] >= self.goal_distance:
             return "goal"
         if abs(roll) > MAX_ROLL:
             return "roll"
@@ -249,7 +255,7 @@ class LaelapsEnv(gym.Env):
             return "pitch"
         if abs(yaw) > MAX_YAW:
             return "yaw"
-        if abs(com[1]) > MAX_LATERAL:
+        if abs(y) > MAX_LATERAL:
             return "lateral"
         return None
 

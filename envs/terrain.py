@@ -14,8 +14,10 @@ Side view of the training ramp (x forward, z up):
     __________/''\\____.--'
     x = 0      ramp_start = 0.5 m         goal: 3.2 m from the start, just below the top
 """
+import bisect
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pybullet as p
@@ -58,9 +60,13 @@ class Scenario:
         scenario = self if self.sections else SCENARIOS["ramp10"]
         return float(scenario.profile()[-1, 0] - GOAL_BEFORE_TOP)
 
+    @cached_property
+    def _corners_x(self):
+        return self.profile()[:, 0].tolist()
+
     def slope(self, x):
         """Ground pitch (rad, positive uphill) under forward position x."""
-        i = int(np.searchsorted(self.profile()[:, 0], x)) - 1
+        i = bisect.bisect_left(self._corners_x, x) - 1     # the env asks every 10 ms
         if 0 <= i < len(self.sections):
             return math.radians(self.sections[i][1])
         return 0.0

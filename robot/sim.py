@@ -29,7 +29,7 @@ import pybullet as p
 
 from robot import params as P
 from robot.kinematics import joint_to_motor_angles, leg_ik, motor_to_joint_angles
-from robot.motor import MotorPID
+from robot.motor import MAX_SPEED, SPEED_TAPER, MotorPID
 from robot.urdf import FOOT_RADIUS, URDF_PATH
 
 JOINT_KINDS = ("hip", "knee", "spring")
@@ -96,6 +96,8 @@ class Laelaps:
         self.feet = [names[f"{leg}_spring"] for leg in P.LEG_NAMES]   # a joint's child link
         self.masses = np.array([p.getDynamicsInfo(self.body, link, physicsClientId=c)[0]
                                 for link in range(-1, len(names))])
+        self._links = list(range(len(names)))                  # every link but the base
+        self._link_masses, self._total_mass = self.masses.tolist(), float(self.masses.sum())
         p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL,
                                     forces=[0.0] * len(self.joints), physicsClientId=c)
         for link in range(-1, len(names)):
@@ -174,11 +176,83 @@ class Laelaps:
         p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL,
                                     forces=forces.tolist(), physicsClientId=self.client)
 
-    def run(self, motor_targets):
-        """One tick per row of motor_targets, shape (n_ticks, 8)."""
-        for row in np.clip(motor_targets, -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT):
-            self.motor_targets = row
-            self.tick()
+    def run(self, motor_targets, every=0, until=None):
+        """One tick per row of motor_targets, shape (n_ticks, 8): tick() at PyBullet's floor.
+
+        With `until`, until() is called after every `every` ticks and after the last; the
+        run stops at the first call that returns True (motor_torques are current then, the
+        PID's integral is written back at the end). Returns the number of ticks run.
+
+        The arithmetic of control() followed by stepSimulation, step for step in the same
+        order, in plain Python floats on the lists PyBullet returns: on arrays of 8 and 12
+        numbers, numpy's cost per call, not the arithmetic, is most of control()'s time
+        (docs/performance.md). control() stays the readable reference; tests/test_sim.py
+        holds this loop to it bit for bit. Each motor m below is one entry of
+        MotorPID.torque and limit_torque; forces[] is Jᵀ τ − k s − c ṡ.
+        """
+        if until is not None and not every >= 1:
+            raise ValueError(f"every must be a positive number of ticks, got {every!r}")
+        rows = np.clip(motor_targets, -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT)
+        if len(rows) == 0:
+            return 0
+        pid, c, body, joints = self.pid, self.client, self.body, self.joints
+        kp, ki, kd, dt, i_max = pid.kp, pid.ki, pid.kd, pid.dt, pid.integral_limit
+        integral = pid.integral.tolist()
+        w_max = MAX_SPEED.tolist()
+        w_taper = [SPEED_TAPER * w for w in w_max]       # the taper's width, per motor
+        tau_max, k, damping = P.MAX_TORQUE, P.SPRING_K, P.SPRING_DAMPING
+        forces, tau = [0.0] * 12, [0.0] * 8
+        get_states, set_torques, step = p.getJointStates, p.setJointMotorControlArray, \
+            p.stepSimulation
+        n, last = 0, len(rows)
+        for row in rows.tolist():
+            states = get_states(body, joints, physicsClientId=c)
+            for leg in range(4):
+                hip, knee, spring = states[3 * leg], states[3 * leg + 1], states[3 * leg + 2]
+                # Parallelogram: θ_hip = q_hip, θ_knee = q_hip + q_knee, and so the rates.
+                for m, theta, omega in ((2 * leg, hip[0], hip[1]),
+                                        (2 * leg + 1, hip[0] + knee[0], hip[1] + knee[1])):
+                    # PID: e, the clamped integral, P e + I ∫e − D ω.
+                    e = row[m] - theta
+                    i_e = integral[m] + e * dt
+                    i_e = -i_max if -i_max > i_e else i_e
+                    i_e = i_max if i_max < i_e else i_e
+                    integral[m] = i_e
+                    t = kp * e + ki * i_e - kd * omega
+                    # Saturation, and the taper of torque in the direction of motion.
+                    speed = omega if omega >= 0.0 else -omega     # abs(), without the call
+                    headroom = (w_max[m] - speed) / w_taper[m]
+                    headroom = 0.0 if 0.0 > headroom else headroom
+                    headroom = 1.0 if 1.0 < headroom else headroom
+                    capped = tau_max * headroom
+                    upper = capped if omega > 0.0 else tau_max
+                    lower = -capped if omega < 0.0 else -tau_max
+                    t = lower if lower > t else t
+                    tau[m] = upper if upper < t else t
+                # τ_joints = Jᵀ τ_motors, and the leg spring F = −k s − c ṡ.
+                forces[3 * leg] = tau[2 * leg] + tau[2 * leg + 1]
+                forces[3 * leg + 1] = tau[2 * leg + 1]
+                forces[3 * leg + 2] = -k * spring[0] - damping * spring[1]
+            set_torques(body, joints, p.TORQUE_CONTROL, forces=forces, physicsClientId=c)
+            step(physicsClientId=c)
+            self.t += self.physics_dt
+            n += 1
+            if until is not None and (n % every == 0 or n == last):
+                self.motor_torques = np.array(tau)         # what until() may look at
+                if until():
+                    break
+        pid.integral[:] = integral
+        self.motor_targets = rows[n - 1]
+        self.motor_torques = np.array(tau)
+        return n
+
+    def run_by_ticks(self, motor_targets, every=0, until=None):
+        """Laelaps.run's readable twin: one tick() (the numpy control()) per row."""
+        for n, row in enumerate(motor_targets, 1):
+            self.tick(row)
+            if until is not None and (n % every == 0 or n == len(motor_targets)) and until():
+                return n
+        return len(motor_targets)
 
     def set_toe_targets(self, toe_x, toe_y):
         """Aim every leg's toe at (toe_x, toe_y) in its hip frame, through the IK."""
@@ -206,11 +280,19 @@ class Laelaps:
         return rot.T @ np.array(w)
 
     def com(self):
-        """Whole-robot centre of mass in the world frame, m."""
+        """Whole-robot centre of mass in the world frame, m: Σ m_i p_i / Σ m_i over the links.
+
+        In plain floats: the env calls it every 10 ms, and numpy's conversion of 16 short
+        tuples cost more than the sum itself.
+        """
         base, _ = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        links = p.getLinkStates(self.body, range(len(self.masses) - 1), physicsClientId=self.client)
-        positions = np.array([base] + [link[0] for link in links])
-        return self.masses @ positions / self.masses.sum()
+        links = p.getLinkStates(self.body, self._links, physicsClientId=self.client)
+        m = self._link_masses
+        x, y, z = m[0] * base[0], m[0] * base[1], m[0] * base[2]
+        for m_i, link in zip(m[1:], links):
+            position = link[0]
+            x, y, z = x + m_i * position[0], y + m_i * position[1], z + m_i * position[2]
+        return np.array([x, y, z]) / self._total_mass
 
     def motor_angles(self):
         """Motor angles θ (8, leg by leg: hip, knee), rad."""

@@ -4,7 +4,7 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from envs.gait import TROT, trot
+from envs.gait import TROT, trot, trot_targets
 from robot import params as P
 from robot.kinematics import leg_ik
 from robot.sim import J_PARALLELOGRAM, MOTOR_NAMES, Laelaps, add_flat_ground
@@ -205,6 +205,54 @@ def test_trot_on_flat_ground_for_ten_seconds(robot):
     assert distance / 10.0 >= 0.8 * TROT.v           # 0.91 measured; 0.62 with knees mirrored
     assert np.abs(yaw).max() < 0.2
     assert np.abs(trace["tau"]).max() <= P.MAX_TORQUE + 1e-9
+
+
+def full_state(robot):
+    """Everything the next tick depends on, and what it reports."""
+    c = robot.client
+    q, dq = robot.joint_states()
+    base = p.getBasePositionAndOrientation(robot.body, physicsClientId=c)
+    velocity = p.getBaseVelocity(robot.body, physicsClientId=c)
+    return np.concatenate([q, dq, *base, *velocity, robot.motor_torques, robot.pid.integral,
+                           robot.motor_targets, [robot.t]])
+
+
+def test_fast_run_is_tick_bit_for_bit_over_a_five_second_trot():
+    fast, readable = Laelaps(), Laelaps()
+    for robot in (fast, readable):
+        add_flat_ground(robot.client)
+        robot.reset(0.0, NEUTRAL_Y)
+    n = int(round(5.0 / fast.physics_dt))
+    targets = trot_targets(0.0, n, fast.physics_dt, np.zeros(4), np.full(4, NEUTRAL_Y))
+    for k in range(0, n, 40):                       # chunks, as the env runs them
+        fast.run(targets[k:k + 40])
+        readable.run_by_ticks(targets[k:k + 40])
+        np.testing.assert_array_equal(full_state(fast), full_state(readable))
+    assert np.abs(fast.motor_torques).max() > 0.0
+    fast.close()
+    readable.close()
+
+
+def test_fast_run_is_tick_bit_for_bit_over_a_ramp_episode():
+    from envs.baselines import yaw_feedback
+    from envs.laelaps_env import LaelapsEnv
+    fast, readable = LaelapsEnv("ramp10"), LaelapsEnv("ramp10")
+    readable.robot.run = readable.robot.run_by_ticks
+    obs, _ = fast.reset(seed=50_001)
+    assert np.array_equal(obs, readable.reset(seed=50_001)[0])
+    for _ in range(30):
+        step = fast.step(yaw_feedback(obs))
+        twin = readable.step(yaw_feedback(obs))
+        obs = step[0]
+        np.testing.assert_array_equal(obs, twin[0])
+        assert step[1:4] == twin[1:4]                  # reward, terminated, truncated
+        np.testing.assert_array_equal(step[4]["com"], twin[4]["com"])
+        np.testing.assert_array_equal(full_state(fast.robot), full_state(readable.robot))
+        if step[2]:
+            break
+    assert step[4]["termination_reason"] == "goal"     # a whole climb, steered
+    fast.close()
+    readable.close()
 
 
 def test_two_robots_in_two_clients_do_not_interfere():
