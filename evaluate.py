@@ -40,8 +40,19 @@ class UsageError(Exception):
 
 # --- Policies -----------------------------------------------------------------------------------
 def read_settings(run_dir):
-    """The run's config.json, as train.py wrote it."""
-    return json.loads((Path(run_dir) / "config.json").read_text())
+    """The run's config.json, as train.py wrote it: untrusted input, checked before use.
+
+    A UsageError unless it names a known algorithm and a registered env id
+    (envs.registered_env_id: an id read from a file is never imported).
+    """
+    try:
+        settings = json.loads((Path(run_dir) / "config.json").read_text())
+        if not isinstance(settings, dict) or settings.get("algo") not in ALGOS:
+            raise ValueError(f"config.json does not name one of the algorithms {', '.join(ALGOS)}")
+        envs.registered_env_id(settings.get("env"))
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot read run {run_dir}: {err}") from None
+    return settings
 
 
 def load_policy(run_dir):

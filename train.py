@@ -28,7 +28,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 
-import envs  # noqa: F401  (registers the Laelaps env ids)
+import envs  # registers the Laelaps env ids
 import plots
 from algos import ALGOS
 from algos.common import CHECKPOINT, config_fields, load_checkpoint
@@ -240,9 +240,10 @@ def resume_job(run_dir, algo, steps):
     """
     try:
         settings = json.loads((run_dir / "config.json").read_text())
+        envs.registered_env_id(settings["env"])           # an id from a file is never imported
         started = (run_dir / CHECKPOINT).exists() or (run_dir / "progress.csv").exists()
         step = load_checkpoint(run_dir / CHECKPOINT, settings["algo"])["step"] if started else 0
-    except (OSError, ValueError, KeyError) as err:
+    except (OSError, ValueError, KeyError, TypeError) as err:
         raise UsageError(f"cannot resume {run_dir}: {err}") from None
     if algo and algo != [settings["algo"]]:
         raise UsageError(f"--algo {' '.join(algo)} but {run_dir} is a {settings['algo']} run")

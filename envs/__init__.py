@@ -10,6 +10,7 @@
     | Laelaps-Ramp15-v0        | ramp15     | 30                        |
     | Laelaps-Downhill10-v0    | downhill10 | 30                        |
 """
+import gymnasium as gym
 from gymnasium.envs.registration import register
 
 from envs.laelaps_env import LaelapsEnv
@@ -28,4 +29,20 @@ for _env_id, (_scenario, _steps) in ENV_IDS.items():
     register(id=_env_id, entry_point="envs.laelaps_env:LaelapsEnv",
              kwargs={"scenario": _scenario}, max_episode_steps=_steps)
 
-__all__ = ["ENV_IDS", "LEG_NAMES", "LaelapsEnv"]
+
+
+def registered_env_id(env_id):
+    """env_id itself if it names an env registered in this process; ValueError otherwise.
+
+    Trap: gym.make("some.module:Name-v0") imports some.module before it looks the id up,
+    so an id read from a file (a run folder's config.json) could run any code beside it.
+    This check is a dictionary lookup in gymnasium's registry and imports nothing: only the
+    Laelaps ids above and gymnasium's own pass.
+    """
+    if not isinstance(env_id, str) or env_id not in gym.registry:
+        raise ValueError(f"env {env_id!r} is not a registered env id (Laelaps ids: "
+                         f"{', '.join(ENV_IDS)}); a run folder never imports code")
+    return env_id
+
+
+__all__ = ["ENV_IDS", "LEG_NAMES", "LaelapsEnv", "registered_env_id"]

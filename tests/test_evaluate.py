@@ -88,8 +88,9 @@ def test_draws_the_papers_figures_from_runs(runs, tmp_path):
 
 def fake_run(folder, algo="sac", **config):
     folder.mkdir()
-    (folder / "config.json").write_text(json.dumps({"algo": algo, "config": {
-        "seed": 0, "inv_alpha": 150.0, "optimizer": "adam", **config}}))
+    (folder / "config.json").write_text(json.dumps({
+        "algo": algo, "env": "Laelaps-Ramp10-v0",
+        "config": {"seed": 0, "inv_alpha": 150.0, "optimizer": "adam", **config}}))
     return folder
 
 
