@@ -188,6 +188,27 @@ class ProgressLog:
         self.path = Path(run_dir) / "progress.csv" if run_dir is not None else None
         self.rows = []
 
+    def resume_at(self, step):
+        """Drop the rows after `step`, the step of the checkpoint a run resumes from.
+
+        A row is written just before the checkpoint that includes it: a process killed in
+        between leaves that row behind, and the resumed run would write its step again.
+        """
+        if self.path is None or not self.path.exists():
+            return
+        with open(self.path, newline="") as f:
+            reader = csv.DictReader(f)
+            fields, rows = reader.fieldnames, list(reader)
+        kept = [r for r in rows if float(r["step"]) <= step]
+        if len(kept) == len(rows):
+            return
+        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=self.path.name, suffix=".tmp")
+        with os.fdopen(fd, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(kept)
+        os.replace(tmp, self.path)
+
     def write(self, row: dict):
         self.rows.append(row)
         if self.path is None:
@@ -230,8 +251,16 @@ class DeferredInterrupt:
 CHECKPOINT = "checkpoint.pt"
 
 
+KILL_AT_SAVE = "LAELAPS_KILL_AT_SAVE"    # tests: the process kills itself at the Nth save
+_saves = 0
+
+
 def save_checkpoint(path, state: dict):
     """Write atomically: a temporary file in the same folder, then a rename over the old one."""
+    global _saves
+    _saves += 1
+    if os.environ.get(KILL_AT_SAVE) == str(_saves):       # a SIGKILL just before this save
+        os.kill(os.getpid(), signal.SIGKILL)
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     os.close(fd)

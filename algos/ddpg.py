@@ -216,6 +216,7 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
         noise.x[:] = state["ou_x"].numpy()
         restore_rngs(state["rngs"], rng)
         step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
+        log.resume_at(step)                    # rows after the checkpoint are written again
 
     def checkpoint():
         if run_dir is not None:

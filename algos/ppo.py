@@ -250,6 +250,7 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
         rollout.load_state_dict(state["rollout"])
         restore_rngs(state["rngs"], rng)
         step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
+        log.resume_at(step)                    # rows after the checkpoint are written again
 
     def checkpoint():
         if run_dir is not None:

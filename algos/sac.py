@@ -253,6 +253,7 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
         buf.load_state_dict(state["buffer"])
         restore_rngs(state["rngs"], rng)
         step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
+        log.resume_at(step)                    # rows after the checkpoint are written again
 
     def checkpoint():
         if run_dir is not None:

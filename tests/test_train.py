@@ -1,5 +1,6 @@
 """train.py, run as a user runs it: in a subprocess, on small budgets."""
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -8,6 +9,8 @@ from pathlib import Path
 
 import pytest
 import torch
+
+from algos.common import KILL_AT_SAVE
 
 ROOT = Path(__file__).resolve().parents[1]
 # Short runs on the training ramp: a few steps, validation every 10 of them.
@@ -67,6 +70,29 @@ def test_ctrl_c_saves_and_resume_continues_appending(tmp_path):
     assert rows_after[:len(rows_before)] == rows_before                   # appended, not rewritten
     assert int(rows_after[-1].split(",")[0]) == saved + 100
     assert json.loads((out / "config.json").read_text())["config"]["total_steps"] == saved + 100
+
+
+def steps_logged(run_dir):
+    lines = (run_dir / "progress.csv").read_text().splitlines()[1:]
+    return [int(line.split(",")[0]) for line in lines]
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
+def test_a_kill_between_a_row_and_its_checkpoint_leaves_no_step_twice(tmp_path, algo):
+    # The process kills itself (SIGKILL) just before its third checkpoint save: the row of
+    # step 30 is written, its checkpoint is not; the resume starts from step 20's.
+    out = tmp_path / "run"
+    killed = subprocess.run(
+        [sys.executable, "train.py", "--algo", algo, "--steps", "40", "--out", str(out),
+         "--set", "eval_every=10", "--set", "eval_episodes=1", *TINY[algo]],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+        env={**os.environ, KILL_AT_SAVE: "3"})
+    assert killed.returncode == -signal.SIGKILL
+    assert steps_logged(out) == [10, 20, 30]
+    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 20
+    result = train("--resume", out)
+    assert result.returncode == 0, result.stderr
+    assert steps_logged(out) == [10, 20, 30, 40]         # each step once, in order
 
 
 def test_several_seeds_run_in_parallel_each_in_its_own_folder(tmp_path):
