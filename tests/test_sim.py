@@ -4,7 +4,9 @@ import numpy as np
 import pybullet as p
 import pytest
 
+from envs.baselines import yaw_feedback
 from envs.gait import TROT, trot, trot_targets
+from envs.laelaps_env import LaelapsEnv
 from robot import params as P
 from robot.kinematics import leg_ik
 from robot.sim import J_PARALLELOGRAM, MOTOR_NAMES, Laelaps, add_flat_ground
@@ -234,8 +236,6 @@ def test_fast_run_is_tick_bit_for_bit_over_a_five_second_trot():
 
 
 def test_fast_run_is_tick_bit_for_bit_over_a_ramp_episode():
-    from envs.baselines import yaw_feedback
-    from envs.laelaps_env import LaelapsEnv
     fast, readable = LaelapsEnv("ramp10"), LaelapsEnv("ramp10")
     readable.robot.run = readable.robot.run_by_ticks
     obs, _ = fast.reset(seed=50_001)
