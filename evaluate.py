@@ -16,6 +16,7 @@ Figures, each from real runs (`RUNS` are run folders; curves are grouped by algo
     python evaluate.py RUN_DIR --fig6 fig6              # long ramp: fig6a.png and fig6b.png
 """
 import argparse
+import dataclasses
 import json
 import sys
 from collections import defaultdict
@@ -26,52 +27,55 @@ import numpy as np
 
 import envs
 import plots
-from envs.baselines import yaw_feedback
+import run_folder
 from algos import ALGOS
-from algos.common import CHECKPOINT, load_checkpoint, to_env_action
+from algos.common import CHECKPOINT, config_from_dict, load_checkpoint, load_states, to_env_action
+from envs.baselines import yaw_feedback
+from run_folder import UsageError, read_settings
 
 SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
 RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
 
-class UsageError(Exception):
-    """Bad input, found before any work starts: printed as one line, exit status 2."""
-
-
 # --- Policies -----------------------------------------------------------------------------------
-def read_settings(run_dir):
-    """The run's config.json, as train.py wrote it: untrusted input, checked before use.
+def load_policy(run_dir, env_id=None):
+    """The deterministic policy of a run, as a function obs -> env action, and its settings.
 
-    A UsageError unless it names a known algorithm and a registered env id
-    (envs.registered_env_id: an id read from a file is never imported).
+    Everything read is checked first (run_folder.read_settings, load_checkpoint, the
+    networks' shapes); so is env_id (default: the run's own), which must have the
+    observation and action spaces the policy was trained with.
     """
+    run_dir = Path(run_dir)
+    settings = read_settings(run_dir, device="cpu")
+    algo = settings["algo"]
+    config_class, agent_class, _ = ALGOS[algo]
+    trained_on = gym.make(settings["env"])
+    target = gym.make(env_id) if env_id else trained_on
     try:
-        settings = json.loads((Path(run_dir) / "config.json").read_text())
-        if not isinstance(settings, dict) or settings.get("algo") not in ALGOS:
-            raise ValueError(f"config.json does not name one of the algorithms {', '.join(ALGOS)}")
-        envs.registered_env_id(settings.get("env"))
+        check_same_spaces(trained_on, target, settings["env"], env_id)
+        state = load_checkpoint(run_dir / CHECKPOINT, algo)
+        recorded = state.get("config")
+        cfg = config_from_dict(config_class, {**recorded, "device": "cpu"}
+                               if isinstance(recorded, dict) else recorded)
+        agent = agent_class(trained_on.observation_space.shape[0],
+                            trained_on.action_space.shape[0], cfg)
+        load_states(state, {"agent": agent})
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot read run {run_dir}: {err}") from None
-    return settings
-
-
-def load_policy(run_dir):
-    """The deterministic policy of a run, as a function obs -> env action, and its settings."""
-    run_dir = Path(run_dir)
-    try:
-        settings = read_settings(run_dir)
-        state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"])
-    except (OSError, ValueError, KeyError) as err:
-        raise UsageError(f"cannot read run {run_dir}: {err}") from None
-    config_class, agent_class, _ = ALGOS[settings["algo"]]
-    config = dict(state["config"], hidden=tuple(state["config"]["hidden"]), device="cpu")
-    env = gym.make(settings["env"])
-    agent = agent_class(env.observation_space.shape[0], env.action_space.shape[0],
-                        config_class(**config))
-    agent.load_state_dict(state["agent"])
-    space = env.action_space
-    env.close()
+    finally:
+        trained_on.close()
+        target.close()
+    space = target.action_space
     return (lambda o: to_env_action(agent.policy(o), space)), settings
+
+
+def check_same_spaces(trained_on, target, trained_id, target_id):
+    """ValueError unless `target` has the observation and action spaces of `trained_on`."""
+    for name in ("observation_space", "action_space"):
+        a, b = getattr(trained_on, name), getattr(target, name)
+        if not (isinstance(b, gym.spaces.Box) and a.shape == b.shape):
+            raise ValueError(f"it was trained on {trained_id}, whose {name} is {a}; "
+                             f"{target_id} has {b}")
 
 
 def neutral_policy(env_id):
@@ -105,9 +109,14 @@ def rollout(env, policy, seed, frames=None):
 
 
 def make_env(env_id, **kwargs):
+    """The env, with the samples of Figs. 6a and 6b for Laelaps; UsageError if a window
+    was asked for where none can open."""
     if is_laelaps(env_id):
-        return gym.make(env_id, sample_every=SAMPLE_EVERY, **kwargs)
-    return gym.make(env_id, **kwargs)
+        kwargs["sample_every"] = SAMPLE_EVERY
+    try:
+        return gym.make(env_id, **kwargs)
+    except RuntimeError as err:          # robot.sim: "the PyBullet window needs a display"
+        raise UsageError(str(err)) from None
 
 
 def evaluate(policy, env_id, episodes, seed, video=None, gui=False):
@@ -157,7 +166,7 @@ def group_by_setting(run_dirs):
     configs = {}
     for run_dir in run_dirs:
         settings = read_settings(run_dir)
-        configs[run_dir] = dict(settings["config"], algo=settings["algo"])
+        configs[run_dir] = dict(dataclasses.asdict(settings["config"]), algo=settings["algo"])
     algos = sorted({c["algo"] for c in configs.values()})
     if len(algos) > 1:
         raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(algos)}; "
@@ -183,7 +192,7 @@ def summary(run_dirs, top=3.0):
     per_algo = defaultdict(list)
     for algo, dirs in group_by_algo(run_dirs).items():
         for run_dir in dirs:
-            rows = plots.read_progress(run_dir)
+            rows = run_folder.read_progress(run_dir)
             returns = np.array([r["eval_return"] for r in rows])
             steps = np.array([int(r["step"]) for r in rows])
             first = steps[returns >= top][0] if (returns >= top).any() else None
@@ -205,10 +214,10 @@ def fig5b(run_dirs, path, env_id, seed):
     """CoM path of each run's policy on the varying ramp (or another scenario)."""
     env = make_env(env_id)
     paths = {}
-    for run_dir in run_dirs:
-        policy, settings = load_policy(run_dir)
+    policies = [load_policy(run_dir, env_id) for run_dir in run_dirs]   # all checked first
+    for policy, settings in policies:
         summary, samples = rollout(env, policy, seed)
-        label = (f"{settings['algo']} s{settings['config']['seed']}"
+        label = (f"{settings['algo']} s{settings['config'].seed}"
                  f" ({'top' if summary['reached_goal'] else summary['ended_by']})")
         paths[label] = samples["com"]
         print(f"{label}: distance {summary['distance']:.2f} m, return {summary['return']:.3f}")
@@ -221,11 +230,11 @@ def fig5b(run_dirs, path, env_id, seed):
 
 def fig6(run_dir, prefix, env_id, seed):
     """Roll and yaw (Fig. 6a) and the right hind leg's torques (Fig. 6b) on the long ramp."""
-    policy, settings = load_policy(run_dir)
+    policy, settings = load_policy(run_dir, env_id)
     env = make_env(env_id)
     summary, samples = rollout(env, policy, seed)
     env.close()
-    name = f"{settings['algo']} s{settings['config']['seed']} on {env_id}"
+    name = f"{settings['algo']} s{settings['config'].seed} on {env_id}"
     plots.roll_and_yaw(samples["t"], samples["rpy"], f"{prefix}a.png", title=f"Roll and yaw: {name}")
     tau = samples["motor_torques"]
     plots.leg_torques(samples["t"], tau[:, 2 * RH], tau[:, 2 * RH + 1], f"{prefix}b.png",
@@ -239,7 +248,7 @@ def fig6(run_dir, prefix, env_id, seed):
 # --- Driving by hand -------------------------------------------------------------------------------
 def interactive(env_id, seed):
     """The PyBullet GUI with one slider per toe centre; each step reads the sliders."""
-    env = gym.make(env_id, render_mode="human").unwrapped
+    env = make_env(env_id, render_mode="human").unwrapped
     env.add_centre_sliders()
     env.reset(seed=seed)
     print("move the sliders; close the window or press Ctrl-C to stop")
@@ -294,56 +303,83 @@ def env_for(args, default):
     return env_id
 
 
+FIGURES = ("summary", "fig4", "fig5a", "fig5b", "fig6")
+
+
+def check_args(args):
+    """Every check that needs no rollout, before any: UsageError naming the input."""
+    figures = [name for name in FIGURES if getattr(args, name)]
+    if args.episodes <= 0:
+        raise UsageError(f"--episodes must be positive, got {args.episodes}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be non-negative, got {args.seed}")
+    if args.env and args.scenario:
+        raise UsageError("give --env or --scenario, not both")
+    if args.video and Path(args.video).suffix.lower() != ".gif":
+        raise UsageError(f"--video {args.video}: videos are written as animated GIFs; "
+                         "name the file .gif")
+    for option, path in (("--video", args.video), ("--fig4", args.fig4), ("--fig5a", args.fig5a),
+                         ("--fig5b", args.fig5b), ("--fig6", args.fig6 and f"{args.fig6}a.png")):
+        if path:
+            run_folder.check_writable(path, option)
+    modes = [m for m, given in (("--policy", args.policy), ("--interactive", args.interactive),
+                                ("figures", figures)) if given]
+    if len(modes) > 1:
+        raise UsageError(f"{' and '.join(modes)} do different things: give one of them")
+    if (args.policy or args.interactive) and args.runs:
+        raise UsageError(f"{modes[0]} takes no run folder")
+    if figures and (args.video or args.gui):
+        raise UsageError("--video and --gui show a rollout of one run, not a figure")
+    if args.fig6 and len(args.runs) != 1:
+        raise UsageError("--fig6 takes one run folder")
+    env_id = env_for(args, "Laelaps-Ramp10-v0")
+    if (args.fig5b or args.fig6 or args.interactive or args.policy == "feedback") and not \
+            is_laelaps(env_id):
+        raise UsageError(f"{env_id!r} is not a Laelaps env: this draws or drives Laelaps II")
+    if figures and not args.runs:
+        raise UsageError(f"--{figures[0]} needs run folders")
+    if not (args.runs or args.policy or args.interactive):
+        raise UsageError("give a run folder, --policy neutral|feedback, or --interactive")
+    for run_dir in args.runs:
+        if not (Path(run_dir) / "config.json").is_file():
+            raise UsageError(f"{run_dir} is not a run folder (no config.json)")
+        read_settings(run_dir, device="cpu")
+        if args.summary or args.fig4 or args.fig5a:
+            run_folder.read_progress(run_dir)
+
+
 def main(argv=None):
     args = parser().parse_args(argv)
     try:
-        if args.episodes <= 0:
-            raise UsageError(f"--episodes must be positive, got {args.episodes}")
-        if args.video and Path(args.video).suffix.lower() != ".gif":
-            raise UsageError(f"--video {args.video}: videos are written as animated GIFs; "
-                             "name the file .gif")
-        for run_dir in args.runs:
-            if not (Path(run_dir) / "config.json").is_file():
-                raise UsageError(f"{run_dir} is not a run folder (no config.json)")
+        check_args(args)
         if args.interactive:
             interactive(env_for(args, "Laelaps-Ramp10-v0"), args.seed)
             return 0
+        if args.policy:
+            env_id = env_for(args, "Laelaps-Ramp10-v0")
+            policy = neutral_policy(env_id) if args.policy == "neutral" else yaw_feedback
+            evaluate(policy, env_id, args.episodes, args.seed, args.video, args.gui)
+            return 0
         if args.summary:
-            if not args.runs:
-                raise UsageError("--summary needs run folders")
             summary(args.runs)
-        if args.fig5a:
-            if not args.runs:
-                raise UsageError("--fig5a needs run folders")
-            plots.learning_curves(group_by_algo(args.runs), args.fig5a)
-            print(f"wrote {args.fig5a}")
-        if args.fig4:
-            if not args.runs:
-                raise UsageError("--fig4 needs run folders")
-            plots.learning_curves(group_by_setting(args.runs), args.fig4)
-            print(f"wrote {args.fig4}")
+        for path, groups in ((args.fig5a, group_by_algo), (args.fig4, group_by_setting)):
+            if path:
+                try:
+                    plots.learning_curves(groups(args.runs), path)
+                except ValueError as err:       # the runs share no validation step
+                    raise UsageError(f"{path}: {err}") from None
+                print(f"wrote {path}")
         if args.fig5b:
             fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
             print(f"wrote {args.fig5b}")
         if args.fig6:
-            if len(args.runs) != 1:
-                raise UsageError("--fig6 takes one run folder")
             fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
             print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
-        if args.summary or args.fig4 or args.fig5a or args.fig5b or args.fig6:
+        if any(getattr(args, name) for name in FIGURES):
             return 0
-        if args.policy:
-            env_id = env_for(args, "Laelaps-Ramp10-v0")
-            if args.policy == "feedback" and not is_laelaps(env_id):
-                raise UsageError(f"--policy feedback steers Laelaps II; {env_id!r} is not a "
-                                 f"Laelaps env")
-            policy = neutral_policy(env_id) if args.policy == "neutral" else yaw_feedback
-            evaluate(policy, env_id, args.episodes, args.seed, args.video, args.gui)
-            return 0
-        if not args.runs:
-            raise UsageError("give a run folder, --policy neutral|feedback, or --interactive")
-        for run_dir in args.runs:
-            policy, settings = load_policy(run_dir)
+        chosen = env_for(args, None) if (args.env or args.scenario) else None
+        policies = [load_policy(run_dir, chosen) for run_dir in args.runs]   # all checked first
+        for run_dir, (policy, settings) in zip(args.runs, policies):
             print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")
             evaluate(policy, env_for(args, settings["env"]), args.episodes, args.seed,
                      args.video, args.gui)

@@ -3,7 +3,7 @@
 Every function takes plain data (rows of progress.csv, arrays from a rollout) and writes
 one PNG, so a figure can be redrawn without retraining.
 """
-import csv
+import math
 from pathlib import Path
 
 import matplotlib
@@ -12,27 +12,56 @@ matplotlib.use("Agg")               # headless: files only, no window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from algos.common import PROGRESS, read_progress_csv  # noqa: E402
 from robot.params import MAX_TORQUE  # noqa: E402   (the limit drawn on Fig. 6b)
 
-# Student's t quantile t_{0.975, n-1} for a 95 % confidence band over n seeds.
-T_975 = {2: 12.706, 3: 4.303, 4: 3.182, 5: 2.776, 6: 2.571, 7: 2.447, 8: 2.365, 9: 2.306, 10: 2.262}
-
-
 def read_progress(run_dir):
-    """Rows of run_dir/progress.csv as dicts of floats."""
-    with open(Path(run_dir) / "progress.csv", newline="") as f:
-        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    """Rows of run_dir/progress.csv as dicts of floats (ValueError if the file is broken)."""
+    return read_progress_csv(Path(run_dir) / PROGRESS)[1]
+
+
+def t_quantile(p, dof):
+    """Student's t quantile t_{p, dof}, for p in (0.5, 1): the x with P(T <= x) = p.
+
+    By bisection on the CDF. Its tail is integrated with Simpson's rule after the
+    substitution t = √dof tan θ, which makes the range finite and the integrand smooth:
+    accurate to about 1e-9 for any dof >= 1, so the band is right for 2 seeds or 200.
+    """
+    log_c = math.lgamma((dof + 1) / 2) - math.lgamma(dof / 2) - 0.5 * math.log(dof * math.pi)
+
+    def upper_tail(x):
+        # P(T > x) = ∫ c (1 + t²/dof)^(−(dof + 1)/2) dt from x to ∞
+        #          = ∫ c √dof (cos² θ)^((dof − 1)/2) dθ from atan(x / √dof) to π/2
+        theta = np.linspace(math.atan(x / math.sqrt(dof)), math.pi / 2, 2001)
+        f = np.exp(log_c) * math.sqrt(dof) * (np.cos(theta) ** 2) ** ((dof - 1) / 2)
+        h = theta[1] - theta[0]
+        return h / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum())
+
+    low, high = 0.0, 1.0
+    while upper_tail(high) > 1 - p:
+        high *= 2
+    for _ in range(60):
+        mid = (low + high) / 2
+        low, high = (mid, high) if upper_tail(mid) > 1 - p else (low, mid)
+    return (low + high) / 2
 
 
 def mean_and_band(curves):
-    """Mean and 95 % confidence half-width (Student's t) over seeds, at shared steps."""
-    n = min(len(c) for c in curves)
-    values = np.array([c[:n] for c in curves])
+    """(steps, mean, 95 % confidence half-width) over runs, at the steps all runs share.
+
+    curves: one (steps, values) pair per run. Runs are aligned on their steps, never on
+    their row numbers: runs validated at other steps, or with a row missing, are averaged
+    only where each has a value. The band is Student's t over the n runs.
+    """
+    shared = sorted(set.intersection(*(set(steps) for steps, _ in curves)))
+    if not shared:
+        raise ValueError("the runs share no validation step")
+    values = np.array([[dict(zip(steps, vals))[s] for s in shared] for steps, vals in curves])
     mean = values.mean(axis=0)
     if len(curves) < 2:
-        return mean, np.zeros_like(mean)
-    t = T_975.get(len(curves), 1.96)
-    return mean, t * values.std(axis=0, ddof=1) / np.sqrt(len(curves))
+        return np.array(shared), mean, np.zeros_like(mean)
+    t = t_quantile(0.975, len(curves) - 1)
+    return np.array(shared), mean, t * values.std(axis=0, ddof=1) / np.sqrt(len(curves))
 
 
 def _finish(fig, ax, xlabel, ylabel, title, path):
@@ -52,9 +81,8 @@ def learning_curves(groups, path, title="Validation return"):
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, run_dirs in groups.items():
         runs = [read_progress(d) for d in run_dirs]
-        n = min(len(r) for r in runs)
-        steps = np.array([row["step"] for row in runs[0][:n]])
-        mean, band = mean_and_band([[row["eval_return"] for row in r] for r in runs])
+        steps, mean, band = mean_and_band([([row["step"] for row in r],
+                                            [row["eval_return"] for row in r]) for r in runs])
         line, = ax.plot(steps, mean, label=f"{label} ({len(runs)} run{'s' * (len(runs) > 1)})")
         ax.fill_between(steps, mean - band, mean + band, color=line.get_color(), alpha=0.2)
     _finish(fig, ax, "env steps", "validation return", title, path)

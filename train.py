@@ -19,6 +19,7 @@ import itertools
 import json
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -30,13 +31,13 @@ import torch
 
 import envs  # registers the Laelaps env ids
 import plots
+import run_folder
 from algos import ALGOS
-from algos.common import CHECKPOINT, config_fields, load_checkpoint
+from algos.common import (CHECKPOINT, PROGRESS, STOP_SIGNALS, CheckpointError, Diverged,
+                          ProgressLog, config_fields, load_checkpoint, read_progress_csv)
+from run_folder import CONFIG, UsageError
+
 DEFAULT_ENV = "Laelaps-Ramp10-v0"
-
-
-class UsageError(Exception):
-    """Bad input, found before any work starts: printed as one line, exit status 2."""
 
 
 # --- Building a config from the command line -------------------------------------------------
@@ -52,8 +53,8 @@ def parse_value(name, text, default):
             return tuple(int(x) for x in text.split(","))
         return kind(text)
     except ValueError:
-        expected = {bool: "true or false", tuple: "comma-separated integers, e.g. 500,400"}.get(
-            kind, f"a {kind.__name__}")
+        expected = {bool: "true or false", tuple: "comma-separated integers, e.g. 500,400",
+                    int: "an integer", float: "a number"}.get(kind, f"a {kind.__name__}")
         raise UsageError(f"--set {name}={text}: expected {expected}") from None
 
 
@@ -137,20 +138,45 @@ class Progress:
 
 # --- One run ------------------------------------------------------------------------------------
 def run(algo, env_id, cfg, run_dir, resume, interactive):
-    """Train one run into run_dir; returns 0, or 130 after Ctrl-C (a checkpoint is saved)."""
+    """Train one run into run_dir, holding its lock. Returns 0; 128 + the signal's number
+    after Ctrl-C or SIGTERM (a checkpoint is saved); 1 if the training diverged or a write
+    failed (the last checkpoint is kept); 2 if another process trains run_dir."""
     train_fn = ALGOS[algo][2]
     run_dir = Path(run_dir)
+    try:
+        with run_folder.locked(run_dir):
+            run_folder.remove_orphans(run_dir)
+            if not resume:
+                # A run whose first checkpoint was never written (killed in its first save)
+                # starts again: the row it may have written is written again.
+                ProgressLog(run_dir).resume_at(0)
+            return _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive)
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive):
     start_step = load_checkpoint(run_dir / CHECKPOINT, algo)["step"] if resume else 0
     progress = Progress(f"{algo} {env_id} s{cfg.seed}", start_step, cfg.total_steps, interactive)
     t0 = time.time()
     try:
         train_fn(lambda: gym.make(env_id), cfg, run_dir=run_dir, resume=resume, progress=progress)
-    except KeyboardInterrupt:
-        print(f"\ninterrupted: checkpoint saved in {run_dir}\nresume with: "
+    except KeyboardInterrupt as stop:
+        name = stop.args[0] if stop.args else "SIGINT"
+        print(f"\ninterrupted ({name}): checkpoint saved in {run_dir}\nresume with: "
               f"python train.py --resume {run_dir}", file=sys.stderr)
-        return 130
+        return 128 + signal.Signals[name].value
+    except CheckpointError as err:
+        print(f"error: cannot resume {run_dir}: {err}", file=sys.stderr)
+        return 2
+    except (Diverged, OSError) as err:
+        kept = (f"the checkpoint of step {load_checkpoint(run_dir / CHECKPOINT, algo)['step']}"
+                if (run_dir / CHECKPOINT).exists() else "no checkpoint")
+        print(f"\nerror: {algo} run {run_dir} stopped: {err}; {kept} is kept", file=sys.stderr)
+        return 1
     finally:
-        if (run_dir / "progress.csv").exists():
+        if (run_dir / PROGRESS).exists() and read_progress_csv(run_dir / PROGRESS)[1]:
             plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
                                   title=f"{algo} on {env_id}, seed {cfg.seed}")
     rows = plots.read_progress(run_dir)
@@ -165,12 +191,21 @@ def run(algo, env_id, cfg, run_dir, resume, interactive):
 
 
 def worker(algo, env_id, cfg, run_dir, resume):
+    # Its own process group: a Ctrl-C at the terminal reaches the parent alone, which
+    # passes it on to each worker once (run_many). Otherwise a worker would get the
+    # terminal's and the parent's, and a second signal interrupts without a checkpoint.
+    os.setpgrp()
     torch.set_num_threads(1)            # parallel runs: one core each
     sys.exit(run(algo, env_id, cfg, run_dir, resume, interactive=False))
 
 
 def run_many(jobs, workers):
-    """Run (algo, env_id, cfg, run_dir, resume) jobs in up to `workers` processes."""
+    """Run (algo, env_id, cfg, run_dir, resume) jobs in up to `workers` processes.
+
+    Ctrl-C or SIGTERM of this process is passed on to every running worker, each of which
+    saves its checkpoint and stops; no new run starts; the command that resumes all of
+    them is printed.
+    """
     # One thread per worker for numpy's BLAS too (torch's is set in `worker`): a spawned
     # interpreter reads these at import. Workers with numpy's default BLAS threads trained
     # slower (docs/performance.md).
@@ -178,24 +213,31 @@ def run_many(jobs, workers):
         os.environ.setdefault(var, "1")
     ctx = multiprocessing.get_context("spawn")
     pending, running, codes = list(jobs), [], []
+    stopped, passed_on = [], {}           # signals received; how many each worker was sent
+    previous = {s: signal.signal(s, lambda signum, frame: stopped.append(signum))
+                for s in STOP_SIGNALS}
     try:
-        while pending or running:
-            while pending and len(running) < workers:
+        while running or (pending and not stopped):
+            while pending and not stopped and len(running) < workers:
                 proc = ctx.Process(target=worker, args=pending.pop(0))
                 proc.start()
                 running.append(proc)
             for proc in running[:]:
+                for signum in stopped[passed_on.setdefault(proc.pid, 0):]:
+                    os.kill(proc.pid, signum)
+                passed_on[proc.pid] = len(stopped)
                 if not proc.is_alive():
                     codes.append(proc.exitcode)
                     running.remove(proc)
             time.sleep(0.2)
-    except KeyboardInterrupt:
-        for proc in running:            # each worker saves its checkpoint on the same Ctrl-C
-            proc.join()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if stopped:
         dirs = " ".join(str(job[3]) for job in jobs)
-        print(f"\ninterrupted: resume every run with: python train.py --resume {dirs} "
-              f"--workers {workers}", file=sys.stderr)
-        return 130
+        print(f"\ninterrupted ({signal.Signals(stopped[0]).name}): resume every run with: "
+              f"python train.py --resume {dirs} --workers {workers}", file=sys.stderr)
+        return 128 + stopped[0]
     return 0 if all(code == 0 for code in codes) else 1
 
 
@@ -212,9 +254,9 @@ def parser():
                + fields_help)
     p.add_argument("--algo", nargs="+", choices=sorted(ALGOS),
                    help="the algorithm, or several (required unless --resume)")
-    p.add_argument("--env", default=DEFAULT_ENV, help=f"gymnasium env id (default {DEFAULT_ENV})")
+    p.add_argument("--env", help=f"gymnasium env id (default {DEFAULT_ENV})")
     p.add_argument("--steps", type=int, help="env steps (default: the paper's, 20K; PPO 25K)")
-    p.add_argument("--seed", type=int, default=0, help="seed of a single run (default 0)")
+    p.add_argument("--seed", type=int, help="seed of a single run (default 0)")
     p.add_argument("--seeds", type=int, nargs="+", help="several seeds, one run folder each")
     p.add_argument("--workers", type=int, default=1,
                    help="parallel processes for several runs (one torch thread each)")
@@ -228,32 +270,66 @@ def parser():
                    help="one run per value of a config field (paper Fig. 4), named ...-FIELD-V")
     p.add_argument("--resume", metavar="RUN_DIR", nargs="+",
                    help="continue runs from their last checkpoints (with --workers, in parallel); "
-                        "a run that never started begins at step 0, a complete one is skipped")
+                        "a run that never started begins at step 0, a complete one is skipped; "
+                        "takes --steps (a longer total) and --workers, nothing else")
     return p
+
+
+RESUME_TAKES = ("resume", "steps", "workers", "algo")     # everything else is in config.json
+
+
+def check_resume_options(args):
+    """A resume continues each run as its config.json records it: an option it cannot
+    honour is refused, never ignored."""
+    given = [f"--{name}" for name, value in vars(args).items()
+             if name not in RESUME_TAKES and value not in (None, [])]
+    if given:
+        raise UsageError(f"--resume continues runs with the settings in their config.json and "
+                         f"takes only --steps (a longer total) and --workers: remove "
+                         f"{', '.join(given)}, or start a new run")
+
+
+def same_run(config, other):
+    """Whether two configs (dicts) are of one run: equal but for total_steps."""
+    def as_text(c):                     # JSON: a tuple and the list it was saved as agree
+        return json.dumps({**c, "total_steps": None}, sort_keys=True)
+    return isinstance(other, dict) and as_text(config) == as_text(other)
 
 
 def resume_job(run_dir, algo, steps):
     """(job, settings to record) that continue run_dir, or None when it is already complete.
 
-    A folder with config.json but no checkpoint.pt and no progress.csv is a run that was
-    planned and never started (a stopped multi-run command): it starts from step 0.
+    A folder with config.json and no checkpoint.pt is a run that never saved one: planned
+    by a stopped multi-run command, or killed in its first save (its progress.csv then has
+    at most the one row written before that save). It starts again from step 0. More rows
+    and no checkpoint mean the checkpoint was lost: refused, so the rows are never lost.
     """
     try:
-        settings = json.loads((run_dir / "config.json").read_text())
-        envs.registered_env_id(settings["env"])           # an id from a file is never imported
-        started = (run_dir / CHECKPOINT).exists() or (run_dir / "progress.csv").exists()
-        step = load_checkpoint(run_dir / CHECKPOINT, settings["algo"])["step"] if started else 0
-    except (OSError, ValueError, KeyError, TypeError) as err:
+        settings = run_folder.read_settings(run_dir)
+    except UsageError as err:
         raise UsageError(f"cannot resume {run_dir}: {err}") from None
     if algo and algo != [settings["algo"]]:
         raise UsageError(f"--algo {' '.join(algo)} but {run_dir} is a {settings['algo']} run")
-    config = dict(settings["config"], hidden=tuple(settings["config"]["hidden"]))
-    if steps is not None:
-        config["total_steps"] = steps
+    run_folder.check_unlocked(run_dir)
+    started = (run_dir / CHECKPOINT).exists()
     try:
-        cfg = ALGOS[settings["algo"]][0](**config)
-    except ValueError as err:
-        raise UsageError(str(err)) from None
+        rows = read_progress_csv(run_dir / PROGRESS)[1] if (run_dir / PROGRESS).exists() else []
+        state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"]) if started else {"step": 0}
+        if started and not (isinstance(state.get("step"), int)
+                            and same_run(dataclasses.asdict(settings["config"]), state.get("config"))):
+            raise ValueError(f"the checkpoint {run_dir / CHECKPOINT} is not of the run that "
+                             f"{run_dir / CONFIG} describes")
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot resume {run_dir}: {err}") from None
+    if not started and len(rows) > 1:
+        raise UsageError(f"cannot resume {run_dir}: {PROGRESS} has {len(rows)} rows but there "
+                         f"is no {CHECKPOINT}; to train it again from step 0, move {PROGRESS} away")
+    step, cfg = state["step"], settings["config"]
+    if steps is not None:
+        if steps < step:
+            raise UsageError(f"--steps {steps}: {run_dir} is already at step {step}; a resume "
+                             "can only train longer")
+        cfg = dataclasses.replace(cfg, total_steps=steps)
     if step >= cfg.total_steps:
         print(f"{run_dir}: complete at {step} steps, nothing to do", file=sys.stderr)
         return None
@@ -268,57 +344,83 @@ def sweep_values(sweep, algo):
     name, sep, texts = sweep.partition("=")
     if not sep or not texts:
         raise UsageError(f"--sweep {sweep}: expected field=value1,value2,...")
+    if name == "seed":
+        raise UsageError(f"--sweep {sweep}: seeds are not a setting to compare; use --seeds "
+                         + " ".join(texts.split(",")))
     defaults = {field: default for field, default, _ in config_fields(ALGOS[algo][0])}
     if isinstance(defaults.get(name), tuple):
         raise UsageError(f"--sweep {name}: a tuple field cannot be swept; use one --set per run")
-    return [(f"-{name}-{text}", f"{name}={text}") for text in texts.split(",")]
+    values = texts.split(",")
+    if len(set(values)) < len(values):
+        raise UsageError(f"--sweep {sweep}: a value is given twice")
+    return [(f"-{name}-{text}", f"{name}={text}") for text in values]
+
+
+def seeds_of(args):
+    """The seeds to run: --seeds, or --seed, or None (the config's, from --set or its default)."""
+    if args.seeds is not None and args.seed is not None:
+        raise UsageError("give --seed (one run) or --seeds (several), not both")
+    if args.seeds is not None and len(set(args.seeds)) < len(args.seeds):
+        raise UsageError(f"--seeds {' '.join(map(str, args.seeds))}: a seed is given twice")
+    if (args.seeds is not None or args.seed is not None) and any(
+            item.partition("=")[0] == "seed" for item in args.set):
+        raise UsageError("give the seed once: --set seed=... or --seed/--seeds")
+    return args.seeds or [args.seed]
 
 
 def plan(args):
-    """Check everything and return the jobs; raises UsageError before any work starts."""
+    """Check everything and return (jobs, settings of the new runs to write); raises
+    UsageError before anything is written."""
+    if args.workers <= 0:
+        raise UsageError(f"--workers must be positive, got {args.workers}")
+    if args.steps is not None and args.steps <= 0:
+        raise UsageError(f"--steps must be positive, got {args.steps}")
     if args.resume:
+        check_resume_options(args)
+        if len(set(map(os.path.realpath, args.resume))) < len(args.resume):
+            raise UsageError("--resume: a run folder is given twice")
         planned = [p for run_dir in args.resume
                    if (p := resume_job(Path(run_dir), args.algo, args.steps)) is not None]
-        for job, settings in planned:
-            (job[3] / "config.json").write_text(json.dumps(settings, indent=2))
-        return [job for job, _ in planned]
+        return [job for job, _ in planned], {job[3]: settings for job, settings in planned}
 
     if args.algo is None:
         raise UsageError("--algo is required: one of " + ", ".join(sorted(ALGOS)))
-    if args.steps is not None and args.steps <= 0:
-        raise UsageError(f"--steps must be positive, got {args.steps}")
-    if args.workers <= 0:
-        raise UsageError(f"--workers must be positive, got {args.workers}")
-    check_env_id(args.env)
-    seeds = args.seeds if args.seeds else [args.seed]
+    if len(set(args.algo)) < len(args.algo):
+        raise UsageError(f"--algo {' '.join(args.algo)}: an algorithm is given twice")
+    env_id = args.env or DEFAULT_ENV
+    check_env_id(env_id)
+    seeds = seeds_of(args)
     several = len(args.algo) > 1 or args.seeds is not None or args.sweep is not None
     if (args.set or args.sweep) and len(args.algo) > 1:
         raise UsageError("--set and --sweep apply to one algorithm's config: give a single --algo")
-    jobs = []
+    jobs, settings = [], {}
     for algo in args.algo:
         for seed, (suffix, item) in itertools.product(seeds, sweep_values(args.sweep, algo)):
             cfg = make_config(algo, args.set + ([item] if item else []),
                               {"total_steps": args.steps, "seed": seed, "device": args.device})
-            name = f"{algo}-{args.env}-s{seed}{suffix}"
+            name = f"{algo}-{env_id}-s{cfg.seed}{suffix}"
             run_dir = Path(args.out or "runs") / name if several else Path(args.out or Path("runs") / name)
-            if run_dir.exists():
-                raise UsageError(f"{run_dir} exists: a run is never overwritten. Choose another "
-                                 f"--out, or continue it with --resume {run_dir}")
-            jobs.append((algo, args.env, cfg, run_dir, False))
-    return jobs
+            run_folder.check_new_folder(run_dir)
+            jobs.append((algo, env_id, cfg, run_dir, False))
+            settings[run_dir] = run_settings(algo, env_id, cfg)
+    return jobs, settings
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
     try:
-        jobs = plan(args)
+        jobs, settings = plan(args)
+        # Nothing is written before this line. A resume records a longer --steps; new runs'
+        # folders are made, or none is (on a failure).
+        texts = {run_dir / CONFIG: json.dumps(s, indent=2) for run_dir, s in settings.items()}
+        if args.resume:
+            for path, text in texts.items():
+                run_folder.write_atomically(path, text)
+        else:
+            run_folder.make_folders(texts)
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
-    if not args.resume:                 # new runs: plan() has checked that no folder exists
-        for algo, env_id, cfg, run_dir, _ in jobs:
-            run_dir.mkdir(parents=True)
-            (run_dir / "config.json").write_text(json.dumps(run_settings(algo, env_id, cfg), indent=2))
     if len(jobs) == 1:
         return run(*jobs[0], interactive=sys.stderr.isatty())
     return run_many(jobs, args.workers)

@@ -18,23 +18,86 @@ import torch.nn as nn
 
 
 # --- Config checks ----------------------------------------------------------------------
-def check_config(cfg, positive=(), unit_interval=(), choices=None):
-    """Raise ValueError naming the first field of `cfg` that is out of range."""
-    for name in positive:
+SEED_RANGE = (0, 2**32 - 1)       # numpy's legacy np.random.seed takes no other
+
+
+def check_config(cfg, positive=(), unit_interval=(), choices=None, learning_rates=()):
+    """Raise ValueError naming the first field of `cfg` that has the wrong type or range.
+
+    Every field must have its default's type (a float field takes an int, never a nan or
+    an inf; a tuple field holds positive integers); then the named checks.
+    """
+    name_of = type(cfg).__name__
+    for f in fields(cfg):
+        value, expected = getattr(cfg, f.name), _expected_type(f.default)
+        if not _has_type(value, f.default):
+            raise ValueError(f"{name_of}.{f.name} must be {expected}, got {value!r}")
+    low, high = SEED_RANGE
+    if not low <= cfg.seed <= high:
+        raise ValueError(f"{name_of}.seed must lie in [{low}, {high}], got {cfg.seed!r}")
+    for name in (*positive, *learning_rates):
+        if not getattr(cfg, name) > 0:
+            raise ValueError(f"{name_of}.{name} must be positive, got {getattr(cfg, name)!r}")
+    # A learning rate above 1 sends the networks to inf within a few updates.
+    for name in (*unit_interval, *learning_rates):
         value = getattr(cfg, name)
-        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-            raise ValueError(f"{type(cfg).__name__}.{name} must be positive, got {value!r}")
-    for name in unit_interval:
-        value = getattr(cfg, name)
-        if not (isinstance(value, (int, float)) and 0.0 <= value <= 1.0):
-            raise ValueError(f"{type(cfg).__name__}.{name} must lie in [0, 1], got {value!r}")
+        if not 0.0 <= value <= 1.0:
+            interval = "(0, 1]" if name in learning_rates else "[0, 1]"
+            raise ValueError(f"{name_of}.{name} must lie in {interval}, got {value!r}")
     for name, allowed in (choices or {}).items():
         value = getattr(cfg, name)
         if value not in allowed:
-            raise ValueError(f"{type(cfg).__name__}.{name} must be one of {list(allowed)}, "
-                             f"got {value!r}")
-    if cfg.device.startswith("cuda") and not torch.cuda.is_available():
-        raise ValueError(f"{type(cfg).__name__}.device is {cfg.device!r} but CUDA is not available")
+            raise ValueError(f"{name_of}.{name} must be one of {list(allowed)}, got {value!r}")
+    try:
+        device = torch.device(cfg.device)
+    except RuntimeError:
+        device = None
+    if device is None or device.type not in ("cpu", "cuda"):
+        raise ValueError(f"{name_of}.device must be cpu, cuda or cuda:N, got {cfg.device!r}")
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise ValueError(f"{name_of}.device is {cfg.device!r} but CUDA is not available")
+
+
+def _has_type(value, default):
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, int):
+        return isinstance(value, int)
+    if isinstance(default, float):
+        try:
+            return isinstance(value, (int, float)) and math.isfinite(value)
+        except OverflowError:                # an int too large for a float
+            return False
+    if isinstance(default, tuple):
+        return (isinstance(value, tuple) and len(value) > 0
+                and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in value))
+    return isinstance(value, type(default))
+
+
+def _expected_type(default):
+    if isinstance(default, tuple):
+        return "one or more positive integers"
+    return {bool: "true or false", int: "an integer", float: "a finite number",
+            str: "a string"}[type(default)]
+
+
+def config_from_dict(config_class, data):
+    """A config from a dict read from a file (config.json, a checkpoint): untrusted input.
+
+    ValueError unless `data` names exactly the fields of `config_class`, each of the
+    right type and range (JSON has no tuples: a list becomes one).
+    """
+    if not isinstance(data, dict):
+        raise ValueError(f"the config is a {type(data).__name__}, not a dict of fields")
+    names = [f.name for f in fields(config_class)]
+    unknown = sorted(set(data) - set(names))
+    missing = [name for name in names if name not in data]
+    if unknown or missing:
+        raise ValueError(f"the config does not fit {config_class.__name__}: "
+                         + "; ".join(filter(None, [unknown and f"unknown field(s) {unknown}",
+                                                   missing and f"missing field(s) {missing}"])))
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
+    return config_class(**values)
 
 
 def param(default, doc):
@@ -76,6 +139,22 @@ def to_env_action(a, action_space):
     """Map a in [-1, 1] to the env's Box [low, high] (dimensions and bounds from the space)."""
     low, high = action_space.low, action_space.high
     return (low + (np.asarray(a) + 1.0) * 0.5 * (high - low)).astype(action_space.dtype)
+
+
+class Diverged(ArithmeticError):
+    """The networks' outputs are no longer finite numbers: the training has diverged."""
+
+
+def finite(x: torch.Tensor, what: str):
+    """x itself, or Diverged if it holds a nan or an inf.
+
+    Checked where a policy's output is made, so that a diverged run stops with one line
+    instead of a distribution's ValueError (a nan mean) or a nan action sent to the env.
+    """
+    if not torch.isfinite(x).all():
+        raise Diverged(f"{what} is not finite: the networks diverged (a smaller learning rate "
+                       "may help)")
+    return x
 
 
 # --- Replay buffer (DDPG, SAC) ---------------------------------------------------------------
@@ -181,32 +260,68 @@ def validate(env, act, episodes, seed):
 
 
 # --- Logging -----------------------------------------------------------------------------------
+PROGRESS = "progress.csv"
+
+
+def read_progress_csv(path):
+    """(header, rows as dicts of floats) of a progress.csv; ValueError naming a broken line.
+
+    An unfinished last line (no newline: a process stopped while writing it) is left
+    out. Anything else that this module cannot have written is refused: a line with the
+    wrong number of fields, a value that is not a number, steps that do not increase.
+    """
+    text = Path(path).read_text()
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]          # drop the unfinished line
+    lines = list(csv.reader(text.splitlines()))
+    if not lines:
+        return [], []
+    header, rows, last_step = lines[0], [], -math.inf
+    if not header or header[0] != "step":
+        raise ValueError(f"{path}: line 1 is not a progress.csv header: {','.join(header)[:80]!r}")
+    for number, values in enumerate(lines[1:], start=2):
+        try:
+            if len(values) != len(header):
+                raise ValueError(f"{len(values)} fields, the header has {len(header)}")
+            row = {k: float(v) for k, v in zip(header, values)}
+            if not row["step"] > last_step:
+                raise ValueError(f"step {row['step']:g} does not follow step {last_step:g}")
+        except ValueError as err:
+            raise ValueError(f"{path}: line {number} is broken ({err})") from None
+        rows.append(row)
+        last_step = row["step"]
+    return header, rows
+
+
 class ProgressLog:
     """Appends one row per validation to run_dir/progress.csv (kept across resumes)."""
 
     def __init__(self, run_dir):
-        self.path = Path(run_dir) / "progress.csv" if run_dir is not None else None
+        self.path = Path(run_dir) / PROGRESS if run_dir is not None else None
         self.rows = []
 
     def resume_at(self, step):
-        """Drop the rows after `step`, the step of the checkpoint a run resumes from.
+        """Cut progress.csv back to the rows up to `step`, the step of the checkpoint a run
+        resumes from (0 for a run that starts again).
 
         A row is written just before the checkpoint that includes it: a process killed in
-        between leaves that row behind, and the resumed run would write its step again.
+        between leaves that row behind (or half of it), and the resumed run writes its step
+        again. The file is rewritten atomically, and only when something is cut; a broken
+        line before `step` is refused (ValueError), never appended to.
         """
         if self.path is None or not self.path.exists():
             return
-        with open(self.path, newline="") as f:
-            reader = csv.DictReader(f)
-            fields, rows = reader.fieldnames, list(reader)
-        kept = [r for r in rows if float(r["step"]) <= step]
-        if len(kept) == len(rows):
+        _, rows = read_progress_csv(self.path)
+        kept = sum(r["step"] <= step for r in rows)       # steps increase: a prefix
+        if kept == 0:                 # a header alone, or nothing: the next row starts afresh
+            self.path.unlink()
+            return
+        text = self.path.read_text()
+        if kept == len(rows) and text.endswith("\n"):
             return
         fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=self.path.name, suffix=".tmp")
         with os.fdopen(fd, "w", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=fields)
-            writer.writeheader()
-            writer.writerows(kept)
+            f.write("".join(text.splitlines(keepends=True)[:1 + kept]))
         os.replace(tmp, self.path)
 
     def write(self, row: dict):
@@ -225,25 +340,30 @@ def mean_or_nan(values):
     return float(np.mean(values)) if len(values) else float("nan")
 
 
-# --- Ctrl-C ------------------------------------------------------------------------------------
+# --- Ctrl-C and SIGTERM -------------------------------------------------------------------------
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)     # Ctrl-C; timeout, schedulers, docker stop
+
+
 class DeferredInterrupt:
-    """Within `with DeferredInterrupt() as stop:`, a first Ctrl-C only sets `stop.requested`,
-    so the training loop can finish its step, save a consistent checkpoint and stop; a
-    second Ctrl-C interrupts at once."""
+    """Within `with DeferredInterrupt() as stop:`, a first Ctrl-C or SIGTERM only sets
+    `stop.requested` (the signal's name), so the training loop can finish its step, save a
+    consistent checkpoint and raise KeyboardInterrupt(name); a second one interrupts at once."""
 
     def __enter__(self):
-        self.requested = False
-        self._previous = signal.getsignal(signal.SIGINT)
-        signal.signal(signal.SIGINT, self._handle)
+        self.requested = None
+        self._previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
+        for s in STOP_SIGNALS:
+            signal.signal(s, self._handle)
         return self
 
     def _handle(self, signum, frame):
         if self.requested:
-            raise KeyboardInterrupt
-        self.requested = True
+            raise KeyboardInterrupt(self.requested)
+        self.requested = signal.Signals(signum).name
 
     def __exit__(self, *exc):
-        signal.signal(signal.SIGINT, self._previous)
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
         return False
 
 
@@ -256,7 +376,10 @@ _saves = 0
 
 
 def save_checkpoint(path, state: dict):
-    """Write atomically: a temporary file in the same folder, then a rename over the old one."""
+    """Write atomically: a temporary file in the same folder, then a rename over the old one.
+
+    A failed write (a full disk) raises OSError and leaves the previous checkpoint whole.
+    """
     global _saves
     _saves += 1
     if os.environ.get(KILL_AT_SAVE) == str(_saves):       # a SIGKILL just before this save
@@ -267,6 +390,9 @@ def save_checkpoint(path, state: dict):
     try:
         torch.save(state, tmp)
         os.replace(tmp, path)
+    except RuntimeError as err:          # torch's writer reports a failed write this way
+        raise OSError(f"cannot write {path}, is the disk full? (torch: "
+                      f"{str(err).splitlines()[0]})") from None
     finally:
         if os.path.exists(tmp):
             os.remove(tmp)
@@ -285,6 +411,24 @@ def load_checkpoint(path, algo):
         found = state.get("algo") if isinstance(state, dict) else type(state).__name__
         raise ValueError(f"checkpoint {path} is from {found!r}, not {algo!r}")
     return state
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be loaded into this config's agent."""
+
+
+def load_states(state, targets):
+    """targets[key].load_state_dict(state[key]) for each key ("agent", "buffer", ...).
+
+    A checkpoint whose tensors do not fit this config's networks (another algorithm's
+    relabelled, an edited one) is a CheckpointError, in one line.
+    """
+    try:
+        for key, target in targets.items():
+            target.load_state_dict(state[key])
+    except (RuntimeError, ValueError, KeyError, TypeError, AttributeError) as err:
+        raise CheckpointError("the checkpoint does not fit this config's networks: "
+                              + " ".join(str(err).split())[:300]) from None
 
 
 def restore_rngs(state, rng: np.random.Generator):

@@ -27,9 +27,9 @@ import torch
 import torch.nn as nn
 
 from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, ReplayBuffer,
-                          check_config, load_checkpoint, make_optimizer, mean_or_nan, mlp, param,
-                          restore_rngs, rng_states, save_checkpoint, seed_everything,
-                          soft_update, to_env_action, validate)
+                          check_config, finite, load_checkpoint, load_states, make_optimizer,
+                          mean_or_nan, mlp, param, restore_rngs, rng_states, save_checkpoint,
+                          seed_everything, soft_update, to_env_action, validate)
 
 ALGO = "ddpg"
 
@@ -57,9 +57,10 @@ class DDPGConfig:
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "lr_pi", "lr_q", "batch_size", "buffer_size",
+        check_config(self, positive=("total_steps", "batch_size", "buffer_size",
                                      "tau", "ou_theta", "ou_dt", "eval_every", "eval_episodes"),
-                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS})
+                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS},
+                     learning_rates=("lr_pi", "lr_q"))
         if self.batch_size > self.buffer_size:
             raise ValueError(f"DDPGConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
@@ -171,20 +172,22 @@ class DDPG:
     @torch.no_grad()
     def act(self, o, noise=None):
         """μ(s), plus exploration noise when given, clipped to [−1, 1]."""
-        a = self.actor(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)).cpu().numpy()
+        o = torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)
+        a = finite(self.actor(o), "the actor's μ(s)").cpu().numpy()
         return a if noise is None else np.clip(a + noise, -1.0, 1.0)
 
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: μ(s)."""
         return self.act(o)
 
+    PARTS = ("actor", "critic", "actor_targ", "critic_targ", "pi_opt", "q_opt")  # in a checkpoint
+
     def state_dict(self):
-        return {name: getattr(self, name).state_dict()
-                for name in ("actor", "critic", "actor_targ", "critic_targ", "pi_opt", "q_opt")}
+        return {name: getattr(self, name).state_dict() for name in self.PARTS}
 
     def load_state_dict(self, state):
-        for name, value in state.items():
-            getattr(self, name).load_state_dict(value)
+        for name in self.PARTS:              # every part: a missing one is a KeyError
+            getattr(self, name).load_state_dict(state[name])
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
@@ -211,8 +214,7 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
 
     if resume:
         state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
-        agent.load_state_dict(state["agent"])
-        buf.load_state_dict(state["buffer"])
+        load_states(state, {"agent": agent, "buffer": buf})
         noise.x[:] = state["ou_x"].numpy()
         restore_rngs(state["rngs"], rng)
         step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
@@ -263,7 +265,7 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
                 progress(step, row)
             if stop.requested:
                 checkpoint()
-                raise KeyboardInterrupt
+                raise KeyboardInterrupt(stop.requested)
     env.close()
     test_env.close()
     return log.rows

@@ -25,8 +25,9 @@ import torch
 import torch.nn as nn
 
 from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, check_config,
-                          load_checkpoint, make_optimizer, mean_or_nan, mlp, param, restore_rngs,
-                          rng_states, save_checkpoint, seed_everything, to_env_action, validate)
+                          finite, load_checkpoint, load_states, make_optimizer, mean_or_nan, mlp,
+                          param, restore_rngs, rng_states, save_checkpoint, seed_everything,
+                          to_env_action, validate)
 
 ALGO = "ppo"
 
@@ -53,10 +54,11 @@ class PPOConfig:
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "lr_pi", "lr_v", "rollout_steps",
+        check_config(self, positive=("total_steps", "rollout_steps",
                                      "minibatch_size", "epochs", "clip_eps", "eval_every",
                                      "eval_episodes"),
-                     unit_interval=("gamma", "lam"), choices={"optimizer": OPTIMIZERS})
+                     unit_interval=("gamma", "lam"), choices={"optimizer": OPTIMIZERS},
+                     learning_rates=("lr_pi", "lr_v"))
         if self.minibatch_size > self.rollout_steps:
             raise ValueError(f"PPOConfig.minibatch_size ({self.minibatch_size}) must not exceed "
                              f"rollout_steps ({self.rollout_steps})")
@@ -72,7 +74,8 @@ class GaussianActor(nn.Module):
         self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
 
     def distribution(self, o):
-        return torch.distributions.Normal(self.mu(o), self.log_std.exp())
+        return torch.distributions.Normal(finite(self.mu(o), "the policy's μ(s)"),
+                                          finite(self.log_std.exp(), "the policy's σ"))
 
     def log_prob(self, o, a):
         return self.distribution(o).log_prob(a).sum(-1)
@@ -204,7 +207,7 @@ class PPO:
         """(a, log π(a|s)) with a ~ N(μ(s), σ²), or (μ(s), None) when deterministic."""
         o = torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)
         if deterministic:
-            return self.pi.mu(o).cpu().numpy(), None
+            return finite(self.pi.mu(o), "the policy's μ(s)").cpu().numpy(), None
         dist = self.pi.distribution(o)
         a = dist.sample()
         return a.cpu().numpy(), dist.log_prob(a).sum(-1).item()
@@ -213,12 +216,14 @@ class PPO:
         """The deterministic policy, for validation and evaluation: μ(s), clipped to [−1, 1]."""
         return np.clip(self.act(o, deterministic=True)[0], -1.0, 1.0)
 
+    PARTS = ("pi", "v", "pi_opt", "v_opt")  # in a checkpoint
+
     def state_dict(self):
-        return {name: getattr(self, name).state_dict() for name in ("pi", "v", "pi_opt", "v_opt")}
+        return {name: getattr(self, name).state_dict() for name in self.PARTS}
 
     def load_state_dict(self, state):
-        for name, value in state.items():
-            getattr(self, name).load_state_dict(value)
+        for name in self.PARTS:              # every part: a missing one is a KeyError
+            getattr(self, name).load_state_dict(state[name])
 
 
 def env_action(a, action_space):
@@ -246,8 +251,7 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
 
     if resume:
         state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
-        agent.load_state_dict(state["agent"])
-        rollout.load_state_dict(state["rollout"])
+        load_states(state, {"agent": agent, "rollout": rollout})
         restore_rngs(state["rngs"], rng)
         step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
         log.resume_at(step)                    # rows after the checkpoint are written again
@@ -295,7 +299,7 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
                 progress(step, row)
             if stop.requested:
                 checkpoint()
-                raise KeyboardInterrupt
+                raise KeyboardInterrupt(stop.requested)
     env.close()
     test_env.close()
     return log.rows

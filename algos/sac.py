@@ -39,9 +39,9 @@ import torch
 import torch.nn as nn
 
 from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, ReplayBuffer,
-                          check_config, load_checkpoint, make_optimizer, mean_or_nan, mlp, param,
-                          restore_rngs, rng_states, save_checkpoint, seed_everything,
-                          soft_update, to_env_action, validate)
+                          check_config, finite, load_checkpoint, load_states, make_optimizer,
+                          mean_or_nan, mlp, param, restore_rngs, rng_states, save_checkpoint,
+                          seed_everything, soft_update, to_env_action, validate)
 
 ALGO = "sac"
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0     # keeps σ in a sane range (standard in SAC codes)
@@ -69,10 +69,11 @@ class SACConfig:
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "lr_pi", "lr_q", "lr_v", "inv_alpha",
+        check_config(self, positive=("total_steps", "inv_alpha",
                                      "batch_size", "buffer_size", "tau", "eval_every",
                                      "eval_episodes"),
-                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS})
+                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS},
+                     learning_rates=("lr_pi", "lr_q", "lr_v"))
         if self.batch_size > self.buffer_size:
             raise ValueError(f"SACConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
@@ -94,7 +95,7 @@ class SquashedGaussianActor(nn.Module):
 
     def forward(self, o, deterministic=False):
         h = self.body(o)
-        mu = self.mu(h)
+        mu = finite(self.mu(h), "the policy's μ(s)")
         std = self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
         u = mu if deterministic else mu + std * torch.randn_like(mu)   # reparameterised
         return torch.tanh(u), squashed_log_prob(u, mu, std)
@@ -220,13 +221,14 @@ class SAC:
         """The deterministic policy, for validation and evaluation: tanh(μ(s))."""
         return self.act(o, deterministic=True)
 
+    PARTS = ("pi", "qs", "v", "v_targ", "pi_opt", "q_opt", "v_opt")  # in a checkpoint
+
     def state_dict(self):
-        return {name: getattr(self, name).state_dict()
-                for name in ("pi", "qs", "v", "v_targ", "pi_opt", "q_opt", "v_opt")}
+        return {name: getattr(self, name).state_dict() for name in self.PARTS}
 
     def load_state_dict(self, state):
-        for name, value in state.items():
-            getattr(self, name).load_state_dict(value)
+        for name in self.PARTS:              # every part: a missing one is a KeyError
+            getattr(self, name).load_state_dict(state[name])
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
@@ -249,8 +251,7 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
 
     if resume:
         state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
-        agent.load_state_dict(state["agent"])
-        buf.load_state_dict(state["buffer"])
+        load_states(state, {"agent": agent, "buffer": buf})
         restore_rngs(state["rngs"], rng)
         step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
         log.resume_at(step)                    # rows after the checkpoint are written again
@@ -298,7 +299,7 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
                 progress(step, row)
             if stop.requested:
                 checkpoint()
-                raise KeyboardInterrupt
+                raise KeyboardInterrupt(stop.requested)
     env.close()
     test_env.close()
     return log.rows

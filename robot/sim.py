@@ -24,6 +24,9 @@ PyBullet traps handled here:
   - No global state: every call names this object's client, so several robots (several
     envs, a GUI and tests) live side by side in one process.
 """
+import os
+import sys
+
 import numpy as np
 import pybullet as p
 
@@ -74,6 +77,21 @@ def add_flat_ground(client, friction=P.FRICTION):
     return ground
 
 
+def display_problem():
+    """Why a PyBullet window cannot open here, or None. Without this check,
+    p.connect(p.GUI) with no X server prints "cannot connect to X server" and then hangs."""
+    if sys.platform != "linux":
+        return None
+    display = os.environ.get("DISPLAY")
+    if not display:
+        return "DISPLAY is not set"
+    host, _, number = display.partition(":")
+    socket = f"/tmp/.X11-unix/X{number.split('.')[0]}"
+    if host in ("", "unix") and not os.path.exists(socket):
+        return f"DISPLAY={display} but there is no X server socket {socket}"
+    return None
+
+
 class Laelaps:
     """Laelaps II in its own PyBullet client (DIRECT by default, GUI on request)."""
 
@@ -81,12 +99,18 @@ class Laelaps:
                  solver_iterations: int = SOLVER_ITERATIONS):
         if not physics_dt > 0:
             raise ValueError(f"physics_dt must be positive, got {physics_dt!r}")
+        if gui and (problem := display_problem()):
+            raise RuntimeError(f"the PyBullet window needs a display: {problem}")
         self.physics_dt = physics_dt
         self.client = p.connect(p.GUI if gui else p.DIRECT)
         c = self.client
         p.setGravity(0, 0, -P.GRAVITY, physicsClientId=c)
+        # deterministicOverlappingPairs: Bullet solves contacts in the order of its cache of
+        # overlapping body pairs, which otherwise keeps the history of earlier episodes. With
+        # it off, reset(seed) after an episode near several terrain bodies (the downhill
+        # start) gave a different episode than on a fresh env; sorted pairs give the same.
         p.setPhysicsEngineParameter(fixedTimeStep=physics_dt, numSolverIterations=solver_iterations,
-                                    physicsClientId=c)
+                                    deterministicOverlappingPairs=1, physicsClientId=c)
         self.body = p.loadURDF(str(URDF_PATH), flags=p.URDF_USE_INERTIA_FROM_FILE,
                                physicsClientId=c)
         names = {p.getJointInfo(self.body, j, physicsClientId=c)[1].decode(): j

@@ -183,10 +183,24 @@ def test_sampling_records_the_step_at_the_asked_rate():
     env.close()
 
 
-def test_gymnasium_env_checker_passes():
-    env = LaelapsEnv("flat")
-    check_env(env, skip_render_check=True)
-    env.close()
+@pytest.mark.parametrize("env_id", list(envs.ENV_IDS))
+def test_every_registered_id_passes_the_checker_and_forgets_its_past(env_id):
+    # check_env resets with a seed after episodes, and wants what a fresh env gives. Here,
+    # the same: one step after reset(seed=123) on a fresh env, and on one that has walked
+    # three random steps first (the downhill start used to remember them, docs/robot.md).
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    used, fresh = gym.make(env_id), gym.make(env_id)
+    used.reset(seed=5)
+    used.action_space.seed(5)
+    for _ in range(3):
+        used.step(used.action_space.sample())
+    action = np.zeros(8, np.float32)
+    after = [e.reset(seed=123)[0] for e in (used, fresh)] + [e.step(action)[0] for e in (used, fresh)]
+    np.testing.assert_array_equal(after[0], after[1])
+    np.testing.assert_array_equal(after[2], after[3])
+    for e in (env, used, fresh):
+        e.close()
 
 
 def test_rgb_array_renders_headless_following_the_robot():

@@ -1,13 +1,17 @@
 """evaluate.py: rollouts of a run, the baseline row, videos, the paper's figures, sliders."""
+import dataclasses
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 import evaluate
+from algos import ALGOS
 from envs.laelaps_env import action_to_centres, centres_to_action
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -87,10 +91,11 @@ def test_draws_the_papers_figures_from_runs(runs, tmp_path):
 
 
 def fake_run(folder, algo="sac", **config):
+    """A run folder with config.json alone, as a run planned and never started has it."""
     folder.mkdir()
     (folder / "config.json").write_text(json.dumps({
         "algo": algo, "env": "Laelaps-Ramp10-v0",
-        "config": {"seed": 0, "inv_alpha": 150.0, "optimizer": "adam", **config}}))
+        "config": dataclasses.asdict(ALGOS[algo][0](**config))}))
     return folder
 
 
@@ -110,18 +115,136 @@ def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
         evaluate.group_by_setting([s0, fake_run(tmp_path / "d", algo="ddpg")])
 
 
-@pytest.mark.parametrize("args, message", [
-    (["nowhere"], "is not a run folder"),
-    (["--policy", "neutral", "--env", "Nope-v1"], "unknown env id"),
-    (["--policy", "neutral", "--video", "x.mp4"], "name the file .gif"),
-    (["--episodes", "0", "--policy", "neutral"], "--episodes must be positive"),
-    (["--policy", "feedback", "--env", "Pendulum-v1"], "not a Laelaps env"),
-    ([], "give a run folder"),
-    (["--fig4", "fig4.png"], "--fig4 needs run folders"),
-])
-def test_bad_input_is_refused_with_a_clear_error(args, message):
-    result = run("evaluate.py", *args)
-    assert result.returncode == 2 and message in result.stderr
+def refused(argv, capsys):
+    """(exit status, stderr) of evaluate.py's main in this process."""
+    try:
+        code = evaluate.main([str(a) for a in argv])
+    except SystemExit as exit:           # argparse's own errors
+        code = exit.code
+    return code, capsys.readouterr().err
+
+
+# Bad input, by class: one line on stderr, exit status 2, before any rollout.
+BAD_INPUT = {
+    "options": [
+        (["nowhere"], "is not a run folder"),
+        ([], "give a run folder"),
+        (["--fig4", "fig4.png"], "--fig4 needs run folders"),
+        (["--summary"], "--summary needs run folders"),
+        (["--episodes", "0", "--policy", "neutral"], "--episodes must be positive"),
+        (["--seed", "-1", "--policy", "neutral"], "--seed must be non-negative"),
+        (["--policy", "neutral", "--env", "Nope-v1"], "unknown env id"),
+        (["--policy", "neutral", "--env", "Laelaps-Flat-v0", "--scenario", "long"], "not both"),
+        (["--policy", "feedback", "--env", "Pendulum-v1"], "not a Laelaps env"),
+        (["--policy", "neutral", "--interactive"], "do different things"),
+        (["{sac}", "--policy", "neutral"], "--policy takes no run folder"),
+        (["{sac}", "{ppo}", "--fig6", "{tmp}/f"], "--fig6 takes one run folder"),
+        (["{sac}", "--fig5a", "{tmp}/f.png", "--video", "{tmp}/w.gif"], "not a figure"),
+        (["{sac}", "--fig5b", "{tmp}/f.png", "--env", "Pendulum-v1"], "not a Laelaps env"),
+    ],
+    "output paths": [
+        (["--policy", "neutral", "--video", "x.mp4"], "name the file .gif"),
+        (["--policy", "neutral", "--video", "/nowhere/v.gif"], "the folder /nowhere does not exist"),
+        (["--policy", "neutral", "--video", "{gif_folder}"], "is a folder, not a file name"),
+        (["{sac}", "--fig5a", "/nowhere/f.png"], "--fig5a /nowhere/f.png: the folder /nowhere"),
+        (["{sac}", "--fig6", "/nowhere/f"], "--fig6 /nowhere/fa.png: the folder /nowhere"),
+        (["{sac}", "--fig5b", "{tmp}/" + "x" * 300 + ".png"], "longer than 255 bytes"),
+    ],
+    "run folders": [
+        (["{sac}", "--env", "CartPole-v1"], "trained on Laelaps-Ramp10-v0, whose observation_space"),
+        (["{sac}", "--env", "Pendulum-v1"], "trained on Laelaps-Ramp10-v0, whose observation_space"),
+        (["{planned}", "--summary"], "has no validation yet (no progress.csv)"),
+        (["{planned}"], "no checkpoint at"),
+    ],
+}
+
+
+@pytest.fixture
+def folders(runs, tmp_path):
+    (tmp_path / "v.gif").mkdir()
+    return {"sac": runs / "sac", "ppo": runs / "ppo", "tmp": tmp_path,
+            "planned": fake_run(tmp_path / "planned"), "gif_folder": tmp_path / "v.gif"}
+
+
+@pytest.mark.parametrize("args, message", [case for cases in BAD_INPUT.values() for case in cases],
+                         ids=[f"{kind}: {' '.join(args)[:60]}" for kind, cases in BAD_INPUT.items()
+                              for args, _ in cases])
+def test_bad_input_is_one_line_before_any_rollout(folders, capsys, args, message):
+    code, err = refused([a.format(**folders) for a in args], capsys)
+    assert code == 2 and message in err
+    assert len([line for line in err.splitlines() if "error" in line]) == 1     # one line
+
+
+def broken_copy(run, tmp_path, name, change):
+    """A copy of a run folder with one file changed by change(path)."""
+    copy = tmp_path / name
+    shutil.copytree(run, copy)
+    change(copy)
+    return copy
+
+
+def edit_config(edit):
+    def change(run):
+        settings = json.loads((run / "config.json").read_text())
+        (run / "config.json").write_text(json.dumps(edit(settings)))
+    return change
+
+
+def edit_checkpoint(edit):
+    def change(run):
+        state = torch.load(run / "checkpoint.pt", weights_only=True)
+        torch.save(edit(state), run / "checkpoint.pt")
+    return change
+
+
+def without(d, key):
+    return {k: v for k, v in d.items() if k != key}
+
+
+UNTRUSTED = [
+    (edit_config(lambda s: [s]), "holds a list, not the settings of a run"),
+    (edit_config(lambda s: {**s, "algo": "a2c"}), "'algo' is 'a2c'"),
+    (edit_config(lambda s: {**s, "config": without(s["config"], "gamma")}),
+     "missing field(s) ['gamma']"),
+    (edit_config(lambda s: {**s, "config": {**s["config"], "zeta": 1}}), "unknown field(s) ['zeta']"),
+    (edit_config(lambda s: {**s, "config": {**s["config"], "hidden": "big"}}),
+     "SACConfig.hidden must be one or more positive integers"),
+    (edit_config(lambda s: {**s, "config": {**s["config"], "gamma": "high"}}),
+     "SACConfig.gamma must be a finite number"),
+    (lambda run: (run / "config.json").write_text("{not json"), "cannot read"),
+    (edit_checkpoint(lambda s: {**s, "config": {**s["config"], "ou_theta": 0.15}}),
+     "unknown field(s) ['ou_theta']"),
+    (edit_checkpoint(lambda s: {**s, "agent": {**s["agent"], "pi": {}}}),
+     "the checkpoint does not fit this config's networks"),
+    (edit_checkpoint(lambda s: {**s, "agent": {**s["agent"], "pi": {
+        k: torch.zeros(3, 3) for k in s["agent"]["pi"]}}}),
+     "the checkpoint does not fit this config's networks"),
+    (edit_checkpoint(lambda s: without(s, "agent")), "the checkpoint does not fit"),
+]
+BROKEN_PROGRESS = [
+    (lambda run: (run / "progress.csv").write_text(""), "has no validation yet"),
+    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0\n10,2.0\n"),
+     "line 3 is broken (step 10 does not follow step 10)"),
+    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0,7\n"),
+     "line 2 is broken (3 fields, the header has 2)"),
+]
+
+
+@pytest.mark.parametrize("change, message, command", [
+    *[(change, message, ["--episodes", "1"]) for change, message in UNTRUSTED],
+    *[(change, message, ["--summary"]) for change, message in BROKEN_PROGRESS]])
+def test_a_broken_or_foreign_run_folder_is_one_line(runs, tmp_path, capsys, change, message,
+                                                     command):
+    run = broken_copy(runs / "sac", tmp_path, "run", change)
+    code, err = refused([run, *command], capsys)
+    assert code == 2 and message in err, err
+
+
+def test_a_window_without_a_display_is_refused_not_hung(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    for args in (["--policy", "neutral", "--gui"], ["--interactive"]):
+        code, err = refused(args, capsys)
+        assert code == 2 and "the PyBullet window needs a display: DISPLAY is not set" in err
 
 
 def test_slider_values_map_back_to_the_action_that_gives_them():

@@ -1,4 +1,6 @@
-"""A run folder is untrusted input: nothing read from it ever runs code.
+"""What a run folder promises (docs/run-folders.md), checked with real processes.
+
+A run folder is untrusted input: nothing read from it ever runs code.
 
 gym.make("module:Env-v0") imports `module` first. A shared run folder whose config.json
 names such an id, with the module beside it, must be refused by every command that reads
@@ -6,11 +8,18 @@ it, and the module must never be imported (its marker file never appears).
 """
 import json
 import os
+import resource
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
+import torch
+
+from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
+from run_folder import check_unlocked
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -51,3 +60,120 @@ def test_a_run_folder_naming_a_module_import_is_refused_and_runs_nothing(booby_t
     assert "not a registered env id" in result.stderr
     assert "Traceback" not in result.stderr
     assert not marker.exists()
+
+
+# --- A run is never corrupted, and can always be resumed ------------------------------------
+# Real processes, killed or signalled at deterministic moments: the KILL_AT_SAVE hook, or a
+# signal sent once the run folder shows the state the test needs.
+TINY_SAC = ["--algo", "sac", "--set", "eval_every=10", "--set", "eval_episodes=1",
+            "--set", "update_after=5", "--set", "hidden=16,16", "--set", "batch_size=4"]
+LONG_PENDULUM = ["--env", "Pendulum-v1", "--steps", "100000", "--set", "eval_every=50",
+                 "--set", "eval_episodes=1", "--set", "hidden=16,16", "--set", "update_after=10"]
+
+
+def train(*args, env=None, **kwargs):
+    return subprocess.run([sys.executable, "train.py", *map(str, args)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300, **kwargs)
+
+
+def start_training(*args):
+    return subprocess.Popen([sys.executable, "train.py", *map(str, args)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def wait_for(path, proc, timeout=120):
+    deadline = time.time() + timeout
+    while not path.exists():
+        assert proc.poll() is None, proc.communicate()[1]
+        assert time.time() < deadline, f"{path} never appeared"
+        time.sleep(0.1)
+
+
+def steps_logged(run):
+    return [int(row["step"]) for row in read_progress_csv(run / PROGRESS)[1]]
+
+
+def test_a_kill_in_the_first_save_leaves_a_run_that_resumes_from_step_0(tmp_path):
+    run = tmp_path / "run"
+    killed = train(*TINY_SAC, "--steps", 20, "--out", run, env={**os.environ, KILL_AT_SAVE: "1"})
+    assert killed.returncode == -signal.SIGKILL
+    assert steps_logged(run) == [10] and not (run / CHECKPOINT).exists()
+    (run / f"{CHECKPOINT}.orphan.tmp").write_bytes(b"half a checkpoint")   # a cut-short save
+
+    resumed = train("--resume", run)
+    assert resumed.returncode == 0, resumed.stderr
+    assert steps_logged(run) == [10, 20]
+    assert torch.load(run / CHECKPOINT, weights_only=True)["step"] == 20
+    assert not list(run.glob("*.tmp"))                                   # orphans removed
+
+
+def test_a_half_written_last_row_is_cut_and_a_broken_row_refused(tmp_path):
+    run = tmp_path / "run"
+    assert train(*TINY_SAC, "--steps", 20, "--out", run).returncode == 0
+    rows = (run / PROGRESS).read_text()
+    (run / PROGRESS).write_text(rows + "30,1.2,")                        # killed mid-row
+    assert train("--resume", run, "--steps", 30).returncode == 0
+    assert steps_logged(run) == [10, 20, 30]
+
+    lines = (run / PROGRESS).read_text().splitlines(keepends=True)
+    (run / PROGRESS).write_text("".join(lines[:2]) + "20,3.1,nan-ish\n" + "".join(lines[2:]))
+    refused = train("--resume", run, "--steps", 40)
+    assert refused.returncode == 2 and "progress.csv: line 3 is broken" in refused.stderr
+    assert "Traceback" not in refused.stderr
+
+
+def test_a_second_process_is_refused_and_sigterm_saves_like_ctrl_c(tmp_path):
+    run = tmp_path / "run"
+    first = start_training("--algo", "sac", *LONG_PENDULUM, "--out", run)
+    wait_for(run / CHECKPOINT, first)
+    second = train("--resume", run)
+    assert second.returncode == 2
+    assert f"is being trained by process {first.pid}" in second.stderr
+
+    first.send_signal(signal.SIGTERM)
+    _, err = first.communicate(timeout=60)
+    assert first.returncode == 128 + signal.SIGTERM
+    assert "interrupted (SIGTERM)" in err and f"python train.py --resume {run}" in err
+    saved = torch.load(run / CHECKPOINT, weights_only=True)["step"]
+    assert saved > 0 and steps_logged(run)[-1] <= saved
+
+    again = train("--resume", run, "--steps", saved + 50)                 # the lock is free
+    assert again.returncode == 0, again.stderr
+    assert steps_logged(run) == sorted(set(steps_logged(run)))
+
+
+def test_ctrl_c_to_the_parent_alone_stops_every_worker_with_a_checkpoint(tmp_path):
+    parent = start_training("--algo", "sac", *LONG_PENDULUM, "--seeds", 0, 1, "--workers", 2,
+                            "--out", tmp_path)
+    runs = [tmp_path / f"sac-Pendulum-v1-s{seed}" for seed in (0, 1)]
+    for run in runs:
+        wait_for(run / CHECKPOINT, parent)
+    os.kill(parent.pid, signal.SIGINT)              # not to the process group: the parent only
+    _, err = parent.communicate(timeout=60)
+    assert parent.returncode == 128 + signal.SIGINT
+    assert f"--resume {runs[0]} {runs[1]} --workers 2" in err
+    for run in runs:
+        check_unlocked(run)                         # no worker still trains it
+        assert torch.load(run / CHECKPOINT, weights_only=True)["step"] > 0
+
+
+def test_a_full_disk_stops_with_one_line_and_keeps_no_half_checkpoint(tmp_path):
+    # RLIMIT_FSIZE makes every write beyond 200 kB fail as a full disk would (with
+    # SIGXFSZ ignored, the write returns an error instead of killing the process).
+    def small_disk():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
+
+    run = tmp_path / "run"
+    result = train(*TINY_SAC, "--steps", 20, "--out", run, preexec_fn=small_disk)
+    assert result.returncode == 1
+    assert "stopped: cannot write" in result.stderr and "Traceback" not in result.stderr
+    assert not (run / CHECKPOINT).exists() and not list(run.glob("*.tmp"))
+
+
+def test_a_diverging_run_stops_with_one_line(tmp_path):
+    result = train("--algo", "ppo", "--env", "Pendulum-v1", "--steps", 4000, "--out", tmp_path / "r",
+                   "--set", "hidden=16,16", "--set", "rollout_steps=16", "--set", "minibatch_size=8",
+                   "--set", "lr_pi=1", "--set", "lr_v=1", "--set", "eval_every=1000")
+    assert result.returncode == 1, result.stderr
+    assert "the networks diverged" in result.stderr and "Traceback" not in result.stderr

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from algos.common import KILL_AT_SAVE
+from train import main as train_main, parser, plan
 
 ROOT = Path(__file__).resolve().parents[1]
 # Short runs on the training ramp: a few steps, validation every 10 of them.
@@ -137,10 +138,13 @@ def test_resume_of_several_runs_skips_the_complete_and_starts_the_unstarted(tmp_
     assert (done / "progress.csv").read_text() == done_rows
     assert torch.load(planned / "checkpoint.pt", weights_only=True)["step"] == 20
 
-    # A checkpoint lost beside its progress.csv is refused, so the rows are never rewritten.
+    # A checkpoint lost beside a progress.csv of two rows (more than a kill in the first
+    # save leaves) is refused, so the rows are never rewritten.
+    assert train("--resume", planned, "--steps", 40).returncode == 0
     (planned / "checkpoint.pt").unlink()
     result = train("--resume", planned)
-    assert result.returncode == 2 and "cannot resume" in result.stderr
+    assert result.returncode == 2
+    assert "progress.csv has 2 rows but there is no checkpoint.pt" in result.stderr
 
 
 def test_help_lists_every_config_field_with_its_default():
@@ -150,26 +154,138 @@ def test_help_lists_every_config_field_with_its_default():
         assert text in result.stdout
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--algo", "a2c"], "invalid choice: 'a2c'"),
-    (["--algo", "sac", "--env", "Nope-v9"], "unknown env id 'Nope-v9'"),
-    (["--algo", "sac", "--set", "learning_rate=1"], "sac has no field 'learning_rate'; fields: total_steps"),
-    (["--algo", "sac", "--set", "lr_pi=fast"], "--set lr_pi=fast: expected a float"),
-    (["--algo", "sac", "--set", "lr_pi=-1"], "SACConfig.lr_pi must be positive"),
-    (["--algo", "ppo", "--set", "two_q=true"], "ppo has no field 'two_q'"),
-    (["--algo", "ddpg", "--steps", "0"], "--steps must be positive"),
-    (["--algo", "sac", "--env", "CartPole-v1"], "a Box is needed"),
-    ([], "--algo is required"),
-    (["--algo", "sac", "--sweep", "inv_alpha"], "--sweep inv_alpha: expected field=value1,value2"),
-    (["--algo", "sac", "--sweep", "inv_alpha=15,lots"], "--set inv_alpha=lots: expected a float"),
-    (["--algo", "sac", "--sweep", "hidden=64,64"], "a tuple field cannot be swept"),
-    (["--algo", "sac", "ddpg", "--sweep", "lr_pi=1e-3"], "give a single --algo"),
-])
-def test_bad_input_is_refused_before_any_work(tmp_path, args, message):
-    result = train(*args, "--out", tmp_path / "never")
-    assert result.returncode != 0
-    assert message in result.stderr
+def refused(argv, capsys):
+    """(exit status, stderr) of train.py's main in this process: a traceback would fail
+    the test as an exception."""
+    try:
+        code = train_main([str(a) for a in argv])
+    except SystemExit as exit:           # argparse's own errors
+        code = exit.code
+    return code, capsys.readouterr().err
+
+
+# Bad input, by class: each is one line on stderr, exit status 2, before anything is written.
+BAD_INPUT = {
+    "options": [
+        (["--algo", "a2c"], "invalid choice: 'a2c'"),
+        ([], "--algo is required"),
+        (["--algo", "sac", "sac"], "an algorithm is given twice"),
+        (["--algo", "ddpg", "--steps", "0"], "--steps must be positive"),
+        (["--algo", "ddpg", "--steps", "-5"], "--steps must be positive"),
+        (["--algo", "sac", "--workers", "0"], "--workers must be positive"),
+        (["--algo", "sac", "--steps", "ten"], "invalid int value: 'ten'"),
+    ],
+    "env": [
+        (["--algo", "sac", "--env", "Nope-v9"], "unknown env id 'Nope-v9'"),
+        (["--algo", "sac", "--env", "CartPole-v1"], "a Box is needed"),
+    ],
+    "seeds": [
+        (["--algo", "sac", "--seed", "-1"], "SACConfig.seed must lie in [0, 4294967295], got -1"),
+        (["--algo", "sac", "--seed", str(2**40)], "SACConfig.seed must lie in [0, 4294967295]"),
+        (["--algo", "sac", "--seeds", "0", "0"], "a seed is given twice"),
+        (["--algo", "sac", "--seed", "1", "--seeds", "2", "3"], "not both"),
+        (["--algo", "sac", "--seed", "2", "--set", "seed=5"], "give the seed once"),
+        (["--algo", "sac", "--sweep", "seed=1,2"], "use --seeds 1 2"),
+    ],
+    "config fields": [
+        (["--algo", "sac", "--set", "learning_rate=1"], "sac has no field 'learning_rate'; fields: total_steps"),
+        (["--algo", "ppo", "--set", "two_q=true"], "ppo has no field 'two_q'"),
+        (["--algo", "sac", "--set", "lr_pi"], "--set lr_pi: expected field=value"),
+        (["--algo", "sac", "--set", "lr_pi=fast"], "--set lr_pi=fast: expected a number"),
+        (["--algo", "sac", "--set", "batch_size=2.5"], "--set batch_size=2.5: expected an integer"),
+        (["--algo", "sac", "--set", "two_q=maybe"], "--set two_q=maybe: expected true or false"),
+        (["--algo", "sac", "--set", "hidden=64,x"], "expected comma-separated integers"),
+        (["--algo", "sac", "--set", "hidden=-5,4"], "SACConfig.hidden must be one or more positive integers"),
+        (["--algo", "sac", "--set", "hidden=0"], "SACConfig.hidden must be one or more positive integers"),
+        (["--algo", "sac", "--set", "device=tpu"], "SACConfig.device must be cpu, cuda or cuda:N"),
+        (["--algo", "sac", "--set", "optimizer=nadam"], "SACConfig.optimizer must be one of"),
+        (["--algo", "sac", "--set", "lr_pi=-1"], "SACConfig.lr_pi must be positive"),
+        (["--algo", "sac", "--set", "lr_q=1e30"], "SACConfig.lr_q must lie in (0, 1], got 1e+30"),
+        (["--algo", "sac", "--set", "lr_pi=nan"], "SACConfig.lr_pi must be a finite number, got nan"),
+        (["--algo", "sac", "--set", "gamma=inf"], "SACConfig.gamma must be a finite number, got inf"),
+        (["--algo", "ddpg", "--set", "ou_sigma=nan"], "DDPGConfig.ou_sigma must be a finite number"),
+        (["--algo", "ddpg", "--set", "ou_mu=-inf"], "DDPGConfig.ou_mu must be a finite number"),
+        (["--algo", "ppo", "--set", "log_std_init=inf"], "PPOConfig.log_std_init must be a finite"),
+        (["--algo", "ppo", "--set", "lam=1.5"], "PPOConfig.lam must lie in [0, 1]"),
+        (["--algo", "sac", "--set", "batch_size=256", "--set", "buffer_size=100"], "must not exceed"),
+    ],
+    "sweeps": [
+        (["--algo", "sac", "--sweep", "inv_alpha"], "--sweep inv_alpha: expected field=value1,value2"),
+        (["--algo", "sac", "--sweep", "inv_alpha=15,lots"], "--set inv_alpha=lots: expected a number"),
+        (["--algo", "sac", "--sweep", "inv_alpha=15,15"], "a value is given twice"),
+        (["--algo", "sac", "--sweep", "hidden=64,64"], "a tuple field cannot be swept"),
+        (["--algo", "sac", "ddpg", "--sweep", "lr_pi=1e-3"], "give a single --algo"),
+    ],
+}
+
+
+@pytest.mark.parametrize("args, message", [case for cases in BAD_INPUT.values() for case in cases],
+                         ids=[f"{kind}: {' '.join(args)}" for kind, cases in BAD_INPUT.items()
+                              for args, _ in cases])
+def test_bad_input_is_one_line_and_writes_nothing(tmp_path, capsys, args, message):
+    code, err = refused([*args, "--out", tmp_path / "never"], capsys)
+    assert code == 2 and message in err
+    assert len([line for line in err.splitlines() if "error" in line]) == 1     # one line
     assert not (tmp_path / "never").exists()
+
+
+@pytest.fixture(scope="module")
+def finished_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("finished") / "run"
+    assert train("--algo", "sac", "--steps", 20, "--out", run, *PENDULUM).returncode == 0
+    return run
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--set", "lr_pi=1e-3"], "takes only --steps (a longer total) and --workers: remove --set"),
+    (["--env", "Pendulum-v1"], "remove --env"),
+    (["--seed", "3"], "remove --seed"),
+    (["--seeds", "1", "2"], "remove --seeds"),
+    (["--sweep", "inv_alpha=1,2"], "remove --sweep"),
+    (["--out", "elsewhere"], "remove --out"),
+    (["--device", "cpu"], "remove --device"),
+    (["--workers", "0"], "--workers must be positive"),
+    (["--steps", "10"], "is already at step 20; a resume can only train longer"),
+    (["--algo", "ppo"], "is a sac run"),
+    (["{run}"], "a run folder is given twice"),
+])
+def test_resume_refuses_what_it_cannot_honour(finished_run, capsys, args, message):
+    before = {p.name: p.stat().st_mtime_ns for p in finished_run.iterdir()}
+    code, err = refused(["--resume", finished_run, *[a.format(run=finished_run) for a in args]],
+                        capsys)
+    assert code == 2 and message in err
+    assert {p.name: p.stat().st_mtime_ns for p in finished_run.iterdir()} == before
+
+
+@pytest.mark.parametrize("out, message", [
+    ("{file}/run", "is a file, not a folder"),
+    ("/proc/laelaps-run", "cannot write /proc/laelaps-run"),
+    ("{tmp}/" + "x" * 300, "is longer than 255 bytes"),
+])
+def test_an_out_that_cannot_be_made_is_refused_and_leaves_nothing(tmp_path, capsys, out, message):
+    (tmp_path / "file").write_text("a file")
+    before = sorted(tmp_path.iterdir())
+    code, err = refused(["--algo", "sac", "--seeds", 0, 1, "--out",
+                         out.format(file=tmp_path / "file", tmp=tmp_path)], capsys)
+    assert code == 2 and message in err
+    assert sorted(tmp_path.iterdir()) == before
+
+
+@pytest.mark.parametrize("args, seeds, names", [
+    (["--set", "seed=5"], [5], ["sac-Laelaps-Ramp10-v0-s5"]),
+    (["--seed", "7"], [7], ["sac-Laelaps-Ramp10-v0-s7"]),
+    (["--seeds", "1", "2", "--sweep", "inv_alpha=15,50"], [1, 1, 2, 2],
+     ["sac-Laelaps-Ramp10-v0-s1-inv_alpha-15", "sac-Laelaps-Ramp10-v0-s1-inv_alpha-50",
+      "sac-Laelaps-Ramp10-v0-s2-inv_alpha-15", "sac-Laelaps-Ramp10-v0-s2-inv_alpha-50"]),
+    ([], [0], ["sac-Laelaps-Ramp10-v0-s0"]),
+])
+def test_the_seed_is_the_one_asked_for(tmp_path, monkeypatch, args, seeds, names):
+    monkeypatch.chdir(tmp_path)                              # default --out: runs/...
+    jobs, settings = plan(parser().parse_args(["--algo", "sac", *args]))
+    assert [job[2].seed for job in jobs] == seeds
+    assert [job[3].name for job in jobs] == names
+    assert [s["config"]["seed"] for s in settings.values()] == seeds
+    assert not (tmp_path / "runs").exists()                  # plan() writes nothing
 
 
 def test_an_existing_run_folder_is_never_overwritten(tmp_path):
@@ -192,8 +308,23 @@ def test_resume_refuses_missing_truncated_or_foreign_checkpoints(tmp_path):
     result = train("--resume", run)
     assert result.returncode == 2 and "cannot load checkpoint" in result.stderr
 
+    torch.save({"algo": "ddpg"}, run / "checkpoint.pt")
+    result = train("--resume", run)
+    assert result.returncode == 2 and "is from 'ddpg', not 'sac'" in result.stderr
+
     settings = json.loads((run / "config.json").read_text())
     (run / "config.json").write_text(json.dumps({**settings, "algo": "ddpg"}))
-    torch.save({"algo": "sac"}, run / "checkpoint.pt")
     result = train("--resume", run)
-    assert result.returncode == 2 and "is from 'sac', not 'ddpg'" in result.stderr
+    assert result.returncode == 2 and "the config does not fit DDPGConfig" in result.stderr
+
+
+def test_resume_refuses_a_checkpoint_whose_tensors_do_not_fit(tmp_path):
+    run = tmp_path / "run"
+    assert tiny_run("sac", run, steps=10).returncode == 0
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    state["buffer"]["o"] = torch.zeros(3, 3)                 # edited: the wrong shape
+    torch.save(state, run / "checkpoint.pt")
+    result = train("--resume", run, "--steps", 20)
+    assert result.returncode == 2
+    assert "cannot resume" in result.stderr and "does not fit this config's networks" in result.stderr
+    assert "Traceback" not in result.stderr

@@ -1,0 +1,178 @@
+"""A run folder, as train.py writes it and train.py and evaluate.py read it back.
+
+    RUN/config.json      every setting (the one file a resume reads its settings from)
+    RUN/progress.csv     one row per validation, steps strictly increasing
+    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/common.py)
+    RUN/.lock            held by the process that trains RUN
+
+What each promises (docs/run-folders.md): a folder is never overwritten; one process at a
+time trains it; a kill at any moment leaves it resumable; and everything read from it is
+untrusted input, checked against what train.py can have written: a shared folder can
+never run code or crash a command with a traceback.
+"""
+import fcntl
+import json
+import os
+import socket
+from contextlib import contextmanager
+from pathlib import Path
+
+import envs
+from algos import ALGOS
+from algos.common import CHECKPOINT, PROGRESS, config_from_dict, read_progress_csv
+
+CONFIG = "config.json"
+LOCK = ".lock"
+NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
+
+
+class UsageError(Exception):
+    """Bad input, found before any work starts: printed as one line, exit status 2."""
+
+
+# --- Reading: untrusted input -------------------------------------------------------------
+def read_settings(run_dir, device=None):
+    """The run's config.json, checked: a known algorithm, a registered env id (never
+    imported: envs.registered_env_id), and a config whose fields and types are the
+    algorithm's. Returns the settings with "config" as the algorithm's config object;
+    `device` replaces the recorded one (a run trained on a GPU, evaluated on a CPU)."""
+    path = Path(run_dir) / CONFIG
+    try:
+        settings = json.loads(path.read_text())
+        if not isinstance(settings, dict):
+            raise ValueError(f"it holds a {type(settings).__name__}, not the settings of a run")
+        if settings.get("algo") not in ALGOS:
+            raise ValueError(f"'algo' is {settings.get('algo')!r}, not one of {', '.join(ALGOS)}")
+        envs.registered_env_id(settings.get("env"))
+        config = settings.get("config")
+        if device is not None and isinstance(config, dict):
+            config = {**config, "device": device}
+        config = config_from_dict(ALGOS[settings["algo"]][0], config)
+    except (OSError, ValueError) as err:       # json's errors are ValueErrors too
+        raise UsageError(f"cannot read {path}: {err}") from None
+    return {**settings, "config": config}
+
+
+def read_progress(run_dir):
+    """The rows of run_dir/progress.csv as dicts of floats; UsageError if there are none
+    (a run that never reached its first validation) or the file is broken."""
+    path = Path(run_dir) / PROGRESS
+    if not path.is_file():
+        raise UsageError(f"{run_dir} has no validation yet (no {PROGRESS})")
+    try:
+        _, rows = read_progress_csv(path)
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot read {err}") from None
+    if not rows:
+        raise UsageError(f"{run_dir} has no validation yet ({PROGRESS} has no rows)")
+    return rows
+
+
+# --- One process at a time -------------------------------------------------------------------
+@contextmanager
+def locked(run_dir):
+    """Hold run_dir's lock while training it; UsageError naming the holder if another
+    process holds it.
+
+    An flock: the kernel releases it when its process ends, however it ends (a SIGKILL
+    too), so a lock is never left stale. The file keeps the holder's name for the message.
+    """
+    fd = _lock(run_dir)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, f"process {os.getpid()} on {socket.gethostname()}".encode())
+        yield
+    finally:
+        os.close(fd)
+
+
+def check_unlocked(run_dir):
+    """UsageError if a process trains run_dir now (the lock is taken and given back)."""
+    os.close(_lock(run_dir))
+
+
+def _lock(run_dir):
+    fd = os.open(Path(run_dir) / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
+        os.close(fd)
+        raise UsageError(f"{run_dir} is being trained by {holder}: one process at a time "
+                         "trains a run folder") from None
+    return fd
+
+
+def remove_orphans(run_dir):
+    """Delete the temporary files of writes that a kill cut short (call under the lock)."""
+    for name in (CHECKPOINT, PROGRESS):
+        for tmp in Path(run_dir).glob(f"{name}*.tmp"):
+            tmp.unlink()
+
+
+# --- Writing: check first, then make, and leave nothing half-made ------------------------------
+def check_new_folder(run_dir, option="--out"):
+    """UsageError unless run_dir can be made: it does not exist, every name in it is short
+    enough, and its nearest existing parent is a folder this process may write in."""
+    run_dir = Path(run_dir)
+    for part in run_dir.parts:
+        if len(os.fsencode(part)) > NAME_MAX:
+            raise UsageError(f"{option} {run_dir}: the name {part[:40]}... is longer than "
+                             f"{NAME_MAX} bytes")
+    try:
+        exists = run_dir.exists()
+    except OSError as err:              # a path longer than the system's limit
+        raise UsageError(f"{option} {run_dir}: {err.strerror}") from None
+    if exists:
+        raise UsageError(f"{run_dir} exists: a run is never overwritten. Choose another "
+                         f"{option}, or continue it with --resume {run_dir}")
+    parent = next(p for p in (run_dir.absolute(), *run_dir.absolute().parents) if p.exists())
+    if not parent.is_dir():
+        raise UsageError(f"{option} {run_dir}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UsageError(f"{option} {run_dir}: cannot create folders in {parent} "
+                         "(permission denied)")
+
+
+def make_folders(files):
+    """Write {path: text} into new folders; on any failure remove every folder made here
+    and raise UsageError, so that a failed command leaves nothing behind."""
+    made = []
+    try:
+        for path, text in files.items():
+            missing = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
+            for folder in reversed(missing):
+                folder.mkdir()
+                made.append(folder)
+            path.write_text(text)
+    except OSError as err:
+        for folder in reversed(made):
+            for child in folder.iterdir():
+                child.unlink()
+            folder.rmdir()
+        raise UsageError(f"cannot write {err.filename}: {err.strerror}") from None
+
+
+def write_atomically(path, text):
+    """Replace a file by a rename, so that a reader (or a kill) never sees half of it."""
+    tmp = Path(f"{path}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as err:
+        tmp.unlink(missing_ok=True)
+        raise UsageError(f"cannot write {path}: {err.strerror}") from None
+
+
+def check_writable(path, option):
+    """UsageError unless a file can be written at `path` (checked before a rollout or a
+    figure's work, not after it)."""
+    path = Path(path)
+    if len(os.fsencode(path.name)) > NAME_MAX:
+        raise UsageError(f"{option} {path}: the name is longer than {NAME_MAX} bytes")
+    if path.is_dir():
+        raise UsageError(f"{option} {path}: is a folder, not a file name")
+    if not path.parent.is_dir():
+        raise UsageError(f"{option} {path}: the folder {path.parent} does not exist")
+    if not os.access(path.parent, os.W_OK):
+        raise UsageError(f"{option} {path}: cannot write in {path.parent} (permission denied)")

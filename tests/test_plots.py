@@ -1,0 +1,27 @@
+"""plots.py: the learning-curve band of section 4.3, over runs aligned on their steps."""
+import numpy as np
+import pytest
+
+from plots import mean_and_band, t_quantile
+
+
+@pytest.mark.parametrize("n_seeds, t", [(2, 12.706), (3, 4.303), (5, 2.776), (10, 2.262),
+                                        (11, 2.228), (31, 2.042), (121, 1.980)])
+def test_t_quantile_matches_the_printed_tables_for_any_number_of_seeds(n_seeds, t):
+    assert t_quantile(0.975, n_seeds - 1) == pytest.approx(t, abs=5e-4)
+
+
+def test_runs_are_averaged_at_the_steps_they_share_not_by_row_number():
+    # Run a validates every 10 steps, run b every 20 and has lost its step-40 row.
+    a = ([10, 20, 30, 40, 60], [1.0, 2.0, 3.0, 4.0, 6.0])
+    b = ([20, 60], [4.0, 8.0])
+    steps, mean, band = mean_and_band([a, b])
+    np.testing.assert_array_equal(steps, [20, 60])
+    np.testing.assert_allclose(mean, [3.0, 7.0])
+    # n = 2: the half-width is t_{0.975, 1} s / sqrt(2), s = |a - b| / sqrt(2).
+    np.testing.assert_allclose(band, 12.706 * np.array([2.0, 2.0]) / 2, rtol=1e-4)
+
+
+def test_runs_with_no_step_in_common_are_refused():
+    with pytest.raises(ValueError, match="share no validation step"):
+        mean_and_band([([10, 20], [1.0, 2.0]), ([15, 25], [1.0, 2.0])])
