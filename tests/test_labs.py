@@ -1,8 +1,11 @@
 """Every command of every lab runs, so the labs keep working as the code changes.
 
 Training commands run with a small budget (20 steps, a validation every 10); everything
-else runs as written, in a scratch folder. `text` blocks (the GUI of lab 3) are not run;
-the logic behind the sliders is tested in tests/test_evaluate.py.
+else runs as written, in a scratch folder. A lab's `python -m pytest ...` names tests of
+this very suite, which run here anyway: the command is checked to select at least one
+(`--collect-only`; pytest exits with 5 when it selects none), not run a second time.
+`text` blocks (the GUI of lab 3) are not run; the logic behind the sliders is tested in
+tests/test_evaluate.py.
 """
 import glob
 import os
@@ -36,6 +39,8 @@ def fast(command, cwd):
         if word in ("train.py", "evaluate.py") or word.startswith("tests/"):
             word = str(ROOT / word)              # the commands run in a scratch folder
         words += sorted(glob.glob(word, root_dir=cwd)) or [word] if "*" in word else [word]
+    if words[:2] == ["-m", "pytest"]:
+        words.append("--collect-only")
     return [sys.executable, *words]
 
 

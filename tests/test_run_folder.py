@@ -1,10 +1,12 @@
 """What a run folder promises (docs/run-folders.md), checked with real processes.
 
-A run folder is untrusted input: nothing read from it ever runs code.
-
+First, a run folder is untrusted input: nothing read from it ever runs code.
 gym.make("module:Env-v0") imports `module` first. A shared run folder whose config.json
 names such an id, with the module beside it, must be refused by every command that reads
 it, and the module must never be imported (its marker file never appears).
+
+Then, a run is never corrupted and can always be resumed: after a kill at any moment, a
+second process, a signal, a full disk or a diverging training.
 """
 import json
 import os
@@ -19,7 +21,7 @@ import pytest
 import torch
 
 from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
-from run_folder import check_unlocked
+from run_folder import UsageError, check_unlocked, make_folders
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -177,3 +179,13 @@ def test_a_diverging_run_stops_with_one_line(tmp_path):
                    "--set", "lr_pi=1", "--set", "lr_v=1", "--set", "eval_every=1000")
     assert result.returncode == 1, result.stderr
     assert "the networks diverged" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_a_command_that_fails_halfway_through_making_folders_leaves_none(tmp_path):
+    # The first run's folders (and the parent made for them) are made; the second cannot
+    # be: everything made is removed again.
+    files = {tmp_path / "study" / "run-a" / "config.json": "{}",
+             Path("/proc/laelaps-never/config.json"): "{}"}
+    with pytest.raises(UsageError, match="cannot write /proc/laelaps-never"):
+        make_folders(files)
+    assert list(tmp_path.iterdir()) == []

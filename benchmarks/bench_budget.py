@@ -1,0 +1,184 @@
+"""What a training step costs, per algorithm, and the predicted wall time of Fig. 5a.
+
+Each algorithm's own train() runs a short budget on Laelaps-Ramp10-v0 with the paper's
+sizes, one torch thread. The benchmark times, inside that real loop:
+  - the simulation: every env.step of the training env (1 s simulated);
+  - the update: the agent's update() (DDPG and SAC: one per env step; PPO: 30 epochs of
+    4 minibatches per 256-step rollout, counted per env step);
+  - the validation: each validate() call (eval_episodes deterministic episodes);
+  - the rest: acting, storing, logging and checkpoints (the wall time left over).
+The update is also set against the env step's floor, the time spent inside
+pybullet.stepSimulation (benchmarks/bench_floor.py).
+
+Then the prediction of the full Fig. 5a set (3 seeds each of DDPG and SAC at 20K steps
+and PPO at 25K, validation every 500 steps): the per-step costs times the steps, plus the
+validations (each counted at its measured cost and at its upper bound, two episodes of
+the 30-step time limit). On 1 worker the runs follow each other; on 2 workers the longest
+runs go first to whichever worker is free, and every cost is multiplied by the slowdown
+measured with two processes training side by side (`--pair`; they share the memory and
+the caches of one machine).
+
+Usage, from the repository root:
+    python -m benchmarks.bench_budget [--steps 600] [--pair]
+"""
+import argparse
+import heapq
+import multiprocessing
+import os
+import time
+
+import gymnasium as gym
+import pybullet
+import torch
+
+import envs  # noqa: F401  (registers the ids)
+from algos import ALGOS
+
+ENV_ID = "Laelaps-Ramp10-v0"
+FIG5A = {"ddpg": 20_000, "sac": 20_000, "ppo": 25_000}      # steps per run, 3 seeds each
+SEEDS = 3
+EPISODE_LIMIT = 30                                          # steps: the training ramp's
+
+
+class Timer:
+    """Sums of wall time per part, filled by the wrappers below."""
+
+    def __init__(self):
+        self.total = {"sim": 0.0, "inside": 0.0, "update": 0.0, "validation": 0.0}
+        self.count = {"validation": 0, "validation_steps": 0}
+
+    def wrap(self, part, fn):
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.total[part] += time.perf_counter() - start
+        return timed
+
+
+class TimedEnv(gym.Wrapper):
+    """Times env.step; the training env counts as "sim", the validation env not (its steps
+    are inside the validation's time)."""
+
+    def __init__(self, env, timer, training):
+        super().__init__(env)
+        self.timer, self.training = timer, training
+
+    def step(self, action):
+        if not self.training:
+            self.timer.count["validation_steps"] += 1
+            return self.env.step(action)
+        return self.timer.wrap("sim", self.env.step)(action)
+
+
+def measure(algo, steps):
+    """Per env step: seconds of simulation, of update, of the rest; per validation: seconds
+    and env steps. One short run of the algorithm's train()."""
+    torch.set_num_threads(1)
+    config_class, agent_class, train = ALGOS[algo]
+    module = __import__(f"algos.{algo}", fromlist=["validate"])
+    timer = Timer()
+    update, validate, step_sim = agent_class.update, module.validate, pybullet.stepSimulation
+
+    def inside(*args, **kwargs):          # stepSimulation, timed wherever it is called from
+        start = time.perf_counter()
+        step_sim(*args, **kwargs)
+        timer.total["inside"] += time.perf_counter() - start
+
+    def counted_validate(*args, **kwargs):
+        timer.count["validation"] += 1
+        return timer.wrap("validation", validate)(*args, **kwargs)
+
+    made = []
+
+    def env_fn():
+        made.append(None)
+        return TimedEnv(gym.make(ENV_ID), timer, training=len(made) == 1)
+
+    cfg = config_class(total_steps=steps, eval_every=steps // 2)
+    agent_class.update = lambda self, *a, **k: timer.wrap("update", update)(self, *a, **k)
+    module.validate, pybullet.stepSimulation = counted_validate, inside
+    try:
+        start = time.perf_counter()
+        train(env_fn, cfg)
+        wall = time.perf_counter() - start
+    finally:
+        agent_class.update, module.validate, pybullet.stepSimulation = update, validate, step_sim
+    # Updates start after update_after steps (DDPG, SAC) or each full rollout (PPO): count
+    # the updates' cost per step from the steps that had them.
+    updated_steps = steps - getattr(cfg, "update_after", 0)
+    n_val = timer.count["validation"]
+    rest = wall - timer.total["sim"] - timer.total["update"] - timer.total["validation"]
+    return {"sim": timer.total["sim"] / steps, "update": timer.total["update"] / updated_steps,
+            "rest": rest / steps, "validation": timer.total["validation"] / n_val,
+            "validation_steps": timer.count["validation_steps"] / n_val,
+            "floor": timer.total["inside"] / (steps + timer.count["validation_steps"]),
+            "wall": wall}
+
+
+def _measure_in_child(args):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    return measure(*args)
+
+
+def run_time(cost, algo, validation):
+    """Seconds of one Fig. 5a run of `algo` from per-step costs and a validation's cost."""
+    steps = FIG5A[algo]
+    cfg = ALGOS[algo][0]()
+    return steps * (cost["sim"] + cost["update"] + cost["rest"]) + steps // cfg.eval_every * validation
+
+
+def makespan(durations, workers):
+    """Wall time of jobs on `workers` processes, the longest first to whichever is free."""
+    free = [0.0] * workers
+    for d in sorted(durations, reverse=True):
+        heapq.heappush(free, heapq.heappop(free) + d)
+    return max(free)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=600,
+                        help="env steps of each measured run (PPO: rounded to whole rollouts)")
+    parser.add_argument("--pair", action="store_true",
+                        help="also measure two runs side by side, for the 2-worker prediction")
+    args = parser.parse_args()
+    costs = {}
+    print(f"per env step, one process, 1 torch thread, {args.steps} steps of each train():")
+    print(f"{'algo':5s} {'sim':>8s} {'update':>8s} {'rest':>7s} {'total':>8s}  "
+          f"{'update/physics':>14s}  validation (episodes' steps)")
+    for algo in FIG5A:
+        steps = args.steps if algo != "ppo" else max(256, args.steps // 256 * 256)
+        c = measure(algo, steps)
+        costs[algo] = c
+        total = c["sim"] + c["update"] + c["rest"]
+        print(f"{algo:5s} {c['sim'] * 1e3:6.1f}ms {c['update'] * 1e3:6.1f}ms {c['rest'] * 1e3:5.1f}ms "
+              f"{total * 1e3:6.1f}ms  {c['update'] / c['floor']:14.2f}  {c['validation']:.2f} s "
+              f"({c['validation_steps']:.0f})")
+
+    slowdown = 1.0
+    if args.pair:
+        with multiprocessing.get_context("spawn").Pool(2) as pool:
+            pair = pool.map(_measure_in_child, [("sac", args.steps), ("ddpg", args.steps)])
+        alone = costs["sac"]["wall"] + costs["ddpg"]["wall"]
+        slowdown = (pair[0]["wall"] + pair[1]["wall"]) / alone
+        print(f"two runs side by side (SAC and DDPG): {slowdown:.2f}x the wall time of each alone")
+
+    print("\npredicted Fig. 5a set (3 seeds of DDPG 20K, SAC 20K, PPO 25K steps):")
+    for label, validation in (("validations as measured", None),
+                              ("validations at their upper bound", "bound")):
+        runs = []
+        for algo, c in costs.items():
+            v = c["validation"] if validation is None else \
+                2 * EPISODE_LIMIT * (c["validation"] / max(c["validation_steps"], 1))
+            runs += [run_time(c, algo, v)] * SEEDS
+        one, two = makespan(runs, 1), makespan(runs, 2) * slowdown
+        print(f"  {label:33s} 1 worker {one / 60:5.1f} min   2 workers {two / 60:5.1f} min"
+              + ("" if args.pair else " (no --pair: slowdown 1 assumed)"))
+    per_algo = {algo: run_time(c, algo, c["validation"]) for algo, c in costs.items()}
+    print("  one run: " + ", ".join(f"{a} {t / 60:.1f} min" for a, t in per_algo.items()))
+
+
+if __name__ == "__main__":
+    main()
