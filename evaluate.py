@@ -80,7 +80,9 @@ def check_same_spaces(trained_on, target, trained_id, target_id):
 
 def neutral_policy(env_id):
     """The neutral constant action: every toe centre in the middle of its range."""
-    space = gym.make(env_id).action_space
+    env = gym.make(env_id)                 # closed at once: each open env holds its world
+    space = env.action_space
+    env.close()
     middle = ((space.low + space.high) / 2).astype(space.dtype)
     return lambda o: middle
 

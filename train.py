@@ -15,6 +15,7 @@ prints the command that resumes it.
 """
 import argparse
 import dataclasses
+import importlib.util
 import itertools
 import json
 import multiprocessing
@@ -110,16 +111,21 @@ class Progress:
     """A progress line: steps, steps per second, the latest validation, time left.
 
     On a terminal it redraws one line; elsewhere (a log file, a worker) it prints one line
-    per validation.
+    per validation. With a TensorBoard writer, each validation row goes there too.
     """
 
-    def __init__(self, name, start_step, total, interactive):
-        self.name, self.total, self.interactive = name, total, interactive
+    def __init__(self, name, start_step, total, interactive, writer=None):
+        self.name, self.total, self.interactive, self.writer = name, total, interactive, writer
         self.start_step, self.t0, self.last_draw, self.latest = start_step, time.time(), 0.0, None
 
     def __call__(self, step, row):
         if row is not None:
             self.latest = row
+            if self.writer is not None:         # the same row; progress.csv stays the record
+                for key, value in row.items():
+                    if key != "step":
+                        self.writer.add_scalar(key, value, step)
+                self.writer.flush()
         now = time.time()
         if not (row is not None or (self.interactive and now - self.last_draw > 0.25)):
             return
@@ -137,10 +143,11 @@ class Progress:
 
 
 # --- One run ------------------------------------------------------------------------------------
-def run(algo, env_id, cfg, run_dir, resume, interactive):
+def run(algo, env_id, cfg, run_dir, resume, interactive, tensorboard=False):
     """Train one run into run_dir, holding its lock. Returns 0; 128 + the signal's number
     after Ctrl-C or SIGTERM (a checkpoint is saved); 1 if the training diverged or a write
-    failed (the last checkpoint is kept); 2 if another process trains run_dir."""
+    failed (the last checkpoint is kept); 2 if another process trains run_dir. With
+    tensorboard, the validation rows also go to run_dir/tensorboard/."""
     train_fn = ALGOS[algo][2]
     run_dir = Path(run_dir)
     try:
@@ -150,15 +157,20 @@ def run(algo, env_id, cfg, run_dir, resume, interactive):
                 # A run whose first checkpoint was never written (killed in its first save)
                 # starts again: the row it may have written is written again.
                 ProgressLog(run_dir).resume_at(0)
-            return _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive)
+            return _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboard)
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
 
 
-def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive):
+def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboard):
     start_step = load_checkpoint(run_dir / CHECKPOINT, algo)["step"] if resume else 0
-    progress = Progress(f"{algo} {env_id} s{cfg.seed}", start_step, cfg.total_steps, interactive)
+    writer = None
+    if tensorboard:
+        from torch.utils.tensorboard import SummaryWriter   # optional: checked by plan()
+        writer = SummaryWriter(log_dir=str(run_dir / "tensorboard"))
+    progress = Progress(f"{algo} {env_id} s{cfg.seed}", start_step, cfg.total_steps, interactive,
+                        writer)
     t0 = time.time()
     try:
         train_fn(lambda: gym.make(env_id), cfg, run_dir=run_dir, resume=resume, progress=progress)
@@ -176,6 +188,8 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive):
         print(f"\nerror: {algo} run {run_dir} stopped: {err}; {kept} is kept", file=sys.stderr)
         return 1
     finally:
+        if writer is not None:
+            writer.close()
         if (run_dir / PROGRESS).exists() and read_progress_csv(run_dir / PROGRESS)[1]:
             plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
                                   title=f"{algo} on {env_id}, seed {cfg.seed}")
@@ -190,16 +204,16 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive):
     return 0
 
 
-def worker(algo, env_id, cfg, run_dir, resume):
+def worker(algo, env_id, cfg, run_dir, resume, tensorboard):
     # Its own process group: a Ctrl-C at the terminal reaches the parent alone, which
     # passes it on to each worker once (run_many). Otherwise a worker would get the
     # terminal's and the parent's, and a second signal interrupts without a checkpoint.
     os.setpgrp()
     torch.set_num_threads(1)            # parallel runs: one core each
-    sys.exit(run(algo, env_id, cfg, run_dir, resume, interactive=False))
+    sys.exit(run(algo, env_id, cfg, run_dir, resume, interactive=False, tensorboard=tensorboard))
 
 
-def run_many(jobs, workers):
+def run_many(jobs, workers, tensorboard=False):
     """Run (algo, env_id, cfg, run_dir, resume) jobs in up to `workers` processes.
 
     Ctrl-C or SIGTERM of this process is passed on to every running worker, each of which
@@ -219,7 +233,7 @@ def run_many(jobs, workers):
     try:
         while running or (pending and not stopped):
             while pending and not stopped and len(running) < workers:
-                proc = ctx.Process(target=worker, args=pending.pop(0))
+                proc = ctx.Process(target=worker, args=(*pending.pop(0), tensorboard))
                 proc.start()
                 running.append(proc)
             for proc in running[:]:
@@ -268,6 +282,9 @@ def parser():
                    help="set a config field (repeatable); the fields are listed below")
     p.add_argument("--sweep", metavar="FIELD=V1,V2,...",
                    help="one run per value of a config field (paper Fig. 4), named ...-FIELD-V")
+    p.add_argument("--tensorboard", action="store_true",
+                   help="also write each validation row to RUN/tensorboard/ for TensorBoard "
+                        "(needs the optional tensorboard package; progress.csv stays the record)")
     p.add_argument("--resume", metavar="RUN_DIR", nargs="+",
                    help="continue runs from their last checkpoints (with --workers, in parallel); "
                         "a run that never started begins at step 0, a complete one is skipped; "
@@ -275,14 +292,15 @@ def parser():
     return p
 
 
-RESUME_TAKES = ("resume", "steps", "workers", "algo")     # everything else is in config.json
+# Everything else is in config.json. (--tensorboard only adds an output.)
+RESUME_TAKES = ("resume", "steps", "workers", "algo", "tensorboard")
 
 
 def check_resume_options(args):
     """A resume continues each run as its config.json records it: an option it cannot
     honour is refused, never ignored."""
-    given = [f"--{name}" for name, value in vars(args).items()
-             if name not in RESUME_TAKES and value not in (None, [])]
+    given = [f"--{name}" for name, value in vars(args).items() if name not in RESUME_TAKES
+             and value is not None and value is not False and value != []]
     if given:
         raise UsageError(f"--resume continues runs with the settings in their config.json and "
                          f"takes only --steps (a longer total) and --workers: remove "
@@ -375,6 +393,9 @@ def plan(args):
         raise UsageError(f"--workers must be positive, got {args.workers}")
     if args.steps is not None and args.steps <= 0:
         raise UsageError(f"--steps must be positive, got {args.steps}")
+    if args.tensorboard and importlib.util.find_spec("tensorboard") is None:
+        raise UsageError("--tensorboard needs the optional tensorboard package: pip install "
+                         "tensorboard (or train without it: progress.csv is the record)")
     if args.resume:
         check_resume_options(args)
         if len(set(map(os.path.realpath, args.resume))) < len(args.resume):
@@ -422,8 +443,8 @@ def main(argv=None):
         print(f"error: {err}", file=sys.stderr)
         return 2
     if len(jobs) == 1:
-        return run(*jobs[0], interactive=sys.stderr.isatty())
-    return run_many(jobs, args.workers)
+        return run(*jobs[0], interactive=sys.stderr.isatty(), tensorboard=args.tensorboard)
+    return run_many(jobs, args.workers, args.tensorboard)
 
 
 if __name__ == "__main__":

@@ -8,10 +8,13 @@ import math
 import os
 import random
 import signal
+import sys
 import tempfile
-from dataclasses import field, fields
+import time
+from dataclasses import asdict, field, fields
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
@@ -21,7 +24,8 @@ import torch.nn as nn
 SEED_RANGE = (0, 2**32 - 1)       # numpy's legacy np.random.seed takes no other
 
 
-def check_config(cfg, positive=(), unit_interval=(), choices=None, learning_rates=()):
+def check_config(cfg, positive=(), unit_interval=(), choices=None, learning_rates=(),
+                 non_negative=()):
     """Raise ValueError naming the first field of `cfg` that has the wrong type or range.
 
     Every field must have its default's type (a float field takes an int, never a nan or
@@ -38,6 +42,9 @@ def check_config(cfg, positive=(), unit_interval=(), choices=None, learning_rate
     for name in (*positive, *learning_rates):
         if not getattr(cfg, name) > 0:
             raise ValueError(f"{name_of}.{name} must be positive, got {getattr(cfg, name)!r}")
+    for name in non_negative:
+        if not getattr(cfg, name) >= 0:
+            raise ValueError(f"{name_of}.{name} must be non-negative, got {getattr(cfg, name)!r}")
     # A learning rate above 1 sends the networks to inf within a few updates.
     for name in (*unit_interval, *learning_rates):
         value = getattr(cfg, name)
@@ -85,13 +92,16 @@ def config_from_dict(config_class, data):
     """A config from a dict read from a file (config.json, a checkpoint): untrusted input.
 
     ValueError unless `data` names exactly the fields of `config_class`, each of the
-    right type and range (JSON has no tuples: a list becomes one).
+    right type and range (JSON has no tuples: a list becomes one). An option field
+    (param(option=True)) may be missing: the run was made before it existed, with its
+    default.
     """
     if not isinstance(data, dict):
         raise ValueError(f"the config is a {type(data).__name__}, not a dict of fields")
     names = [f.name for f in fields(config_class)]
     unknown = sorted(set(data) - set(names))
-    missing = [name for name in names if name not in data]
+    missing = [f.name for f in fields(config_class)
+               if f.name not in data and not f.metadata.get("option")]
     if unknown or missing:
         raise ValueError(f"the config does not fit {config_class.__name__}: "
                          + "; ".join(filter(None, [unknown and f"unknown field(s) {unknown}",
@@ -100,9 +110,13 @@ def config_from_dict(config_class, data):
     return config_class(**values)
 
 
-def param(default, doc):
-    """A config field with its one-line documentation: symbol, meaning, source."""
-    return field(default=default, metadata={"doc": doc})
+def param(default, doc, option=False):
+    """A config field with its one-line documentation: symbol, meaning, source.
+
+    option=True marks a field added after the first runs were made, off (or at the paper's
+    value) by default: a run folder written before it existed ran with that default.
+    """
+    return field(default=default, metadata={"doc": doc, "option": option})
 
 
 def config_fields(cfg_class):
@@ -133,6 +147,17 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float):
     """Polyak averaging: θ_targ ← (1 − τ) θ_targ + τ θ, in place, outside the graph."""
     for p_targ, p in zip(target.parameters(), source.parameters()):
         p_targ.mul_(1.0 - tau).add_(p, alpha=tau)
+
+
+def grad_norm(module: nn.Module, max_norm=0.0):
+    """The L2 norm of all of module's gradients, as one vector; with max_norm > 0, the
+    gradients are first scaled down to that norm if above it (the norm returned is the
+    one before). Call between backward() and the optimizer's step()."""
+    params = [p for p in module.parameters() if p.grad is not None]
+    if max_norm > 0:
+        return float(nn.utils.clip_grad_norm_(params, max_norm))
+    return float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(p.grad)
+                                                       for p in params])))
 
 
 def to_env_action(a, action_space):
@@ -202,8 +227,10 @@ class AdaBound(torch.optim.Optimizer):
         θ ← θ − η_t ⊙ m_t
     """
 
-    def __init__(self, params, lr=1e-3, final_lr=0.1, betas=(0.9, 0.999), gamma=1e-3, eps=1e-8):
-        super().__init__(params, dict(lr=lr, final_lr=final_lr, betas=betas, gamma=gamma, eps=eps))
+    def __init__(self, params, lr=1e-3, final_lr=0.1, betas=(0.9, 0.999), gamma=1e-3, eps=1e-8,
+                 weight_decay=0.0):
+        super().__init__(params, dict(lr=lr, final_lr=final_lr, betas=betas, gamma=gamma, eps=eps,
+                                      weight_decay=weight_decay))
 
     @torch.no_grad()
     def step(self, closure=None):
@@ -218,8 +245,9 @@ class AdaBound(torch.optim.Optimizer):
                     state["m"], state["v"] = torch.zeros_like(p), torch.zeros_like(p)
                 state["t"] += 1
                 t, m, v = state["t"], state["m"], state["v"]
-                m.mul_(beta1).add_(p.grad, alpha=1 - beta1)
-                v.mul_(beta2).addcmul_(p.grad, p.grad, value=1 - beta2)
+                g = p.grad if group["weight_decay"] == 0 else p.grad + group["weight_decay"] * p
+                m.mul_(beta1).add_(g, alpha=1 - beta1)
+                v.mul_(beta2).addcmul_(g, g, value=1 - beta2)
                 alpha_t = group["lr"] * math.sqrt(1 - beta2 ** t) / (1 - beta1 ** t)
                 lower = group["final_lr"] * (1 - 1 / (group["gamma"] * t + 1))
                 upper = group["final_lr"] * (1 + 1 / (group["gamma"] * t))
@@ -230,14 +258,16 @@ class AdaBound(torch.optim.Optimizer):
 OPTIMIZERS = ("adam", "sgd", "adabound")
 
 
-def make_optimizer(name, params, lr):
-    """adam (default of all three), sgd (plain), or adabound (paper Fig. 4b)."""
+def make_optimizer(name, params, lr, weight_decay=0.0, final_lr=0.1):
+    """adam (default of all three), sgd (plain), or adabound (paper Fig. 4b), with an L2
+    weight decay (added to the gradient, as Lillicrap et al.'s critic has it) and
+    AdaBound's final_lr, the rate its bounds close in on."""
     if name == "adam":
-        return torch.optim.Adam(params, lr=lr)
+        return torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
     if name == "sgd":
-        return torch.optim.SGD(params, lr=lr)
+        return torch.optim.SGD(params, lr=lr, weight_decay=weight_decay)
     if name == "adabound":
-        return AdaBound(params, lr=lr)
+        return AdaBound(params, lr=lr, final_lr=final_lr, weight_decay=weight_decay)
     raise ValueError(f"optimizer must be one of {list(OPTIMIZERS)}, got {name!r}")
 
 
@@ -455,3 +485,151 @@ def _to_tuple(value):
     if isinstance(value, torch.Tensor):
         return value.numpy()
     return value
+
+
+# --- The training run: what every train() shares ---------------------------------------------
+# Validation episode k of every run, whatever its training seed, uses seed VALIDATION_SEED + k:
+# one fixed set, so that runs of different seeds and algorithms are measured on the same
+# episodes and differ by their policies only. (Seed-dependent sets, seed + 10,000 + k,
+# overlapped between training seeds 0, 1, 2 and correlated their curves.)
+VALIDATION_SEED = 10_000
+
+
+# The columns of a validation row that come from the wall clock: the only ones two runs
+# with the same seed may differ in.
+WALL_CLOCK = ("steps_per_s", "updates_per_s", "time")
+REDUCERS = {"mean": mean_or_nan,
+            "min": lambda values: float(np.min(values)) if len(values) else float("nan"),
+            "max": lambda values: float(np.max(values)) if len(values) else float("nan")}
+
+
+def parameter_counts(parts):
+    """{network: number of parameters} of the nn.Modules among the agent's checkpoint parts."""
+    agent = parts.get("agent")
+    return {name: sum(p.numel() for p in getattr(agent, name).parameters())
+            for name in getattr(agent, "PARTS", ()) if isinstance(getattr(agent, name), nn.Module)}
+
+
+class TrainingRun:
+    """The plumbing of a training run, the same for the three algorithms: seeding, the
+    training and validation envs, resume, the validation schedule, progress.csv,
+    checkpoints, Ctrl-C and SIGTERM, the progress callback. What an algorithm *is* (act,
+    store, update) stays in its own train():
+
+        run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)
+        agent, buf = ...(run.obs_dim, run.act_dim, cfg), ...
+        o = run.start(agent=agent, buffer=buf)       # what a checkpoint holds
+        for _ in run.steps(agent.policy, logged=("loss_q", ...)):
+            a = agent.act(o)
+            o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, ...))
+            buf.store(o, a, r, o2, terminated)
+            o = o_next
+            run.record(agent.update(buf.sample(...)))
+        return run.finish()
+
+    run_dir: where progress.csv and checkpoint.pt go (None: keep nothing on disk).
+    resume: continue from run_dir/checkpoint.pt. A new episode starts, seeded from the
+        step count: the simulator's state within an episode is not saved.
+    progress: called after every env step with (step, row), row being the latest
+        validation's log row or None.
+    """
+
+    def __init__(self, algo, env_fn, cfg, run_dir=None, resume=False, progress=None):
+        seed_everything(cfg.seed)
+        self.algo, self.cfg, self.run_dir, self.resumed, self.progress = \
+            algo, cfg, run_dir, resume, progress
+        self.rng = np.random.default_rng(cfg.seed)
+        self.env, self.test_env = env_fn(), env_fn()
+        self.action_space = self.env.action_space
+        if not isinstance(self.action_space, gym.spaces.Box):
+            raise ValueError(f"{algo.upper()} needs a Box action space, got {self.action_space}")
+        self.obs_dim, self.act_dim = self.env.observation_space.shape[0], self.action_space.shape[0]
+        self.log, self.step, self.episodes, self.elapsed = ProgressLog(run_dir), 0, 0, 0.0
+        self.parts, self.stats, self.train_returns, self.ep_ret = {}, [], [], 0.0
+
+    def start(self, **parts):
+        """Register what a checkpoint holds (name=object with state_dict); on resume, load
+        it all back. Returns the first observation."""
+        self.parts = parts
+        if self.resumed:
+            state = load_checkpoint(Path(self.run_dir) / CHECKPOINT, self.algo)
+            load_states(state, parts)
+            restore_rngs(state["rngs"], self.rng)
+            self.step, self.episodes, self.elapsed = state["step"], state["episodes"], state["elapsed"]
+            self.log.resume_at(self.step)        # rows after the checkpoint are written again
+        self.t0 = time.time()
+        self.last_row_time, self.last_row_step = self.t0, self.step
+        if self.progress is not None:            # a command line run: say what is trained
+            print(f"{self.algo}: " + ", ".join(f"{name} {count:,}" for name, count
+                                               in parameter_counts(parts).items())
+                  + " parameters", file=sys.stderr)
+        self.action_space.seed(self.cfg.seed + self.step)   # for a wrapper that samples it
+        o, _ = self.env.reset(seed=self.cfg.seed + self.step)
+        return o
+
+    def env_step(self, env_action):
+        """One env step. Returns (o2, r, terminated, truncated, o_next): o_next is o2, or,
+        when the episode ended, the first observation of the next one (the env is reset)."""
+        o2, r, terminated, truncated, _ = self.env.step(env_action)
+        self.step, self.ep_ret = self.step + 1, self.ep_ret + r
+        o_next = o2
+        if terminated or truncated:
+            self.train_returns.append(self.ep_ret)
+            o_next, _ = self.env.reset()
+            self.ep_ret, self.episodes = 0.0, self.episodes + 1
+        return o2, r, terminated, truncated, o_next
+
+    def record(self, stats: dict):
+        """The statistics of one update, averaged into the next validation row."""
+        self.stats.append(stats)
+
+    def steps(self, policy, logged):
+        """Yield once per env step until cfg.total_steps. After each step's body: every
+        eval_every steps (and at the last) validate `policy` (obs -> action in [-1, 1]),
+        write the row and a checkpoint; call progress; and on a first Ctrl-C or SIGTERM
+        save a checkpoint and stop. `logged` maps each statistic of record() to how the
+        updates since the last row are summed up in it: "mean", "min" or "max"."""
+        cfg = self.cfg
+        with DeferredInterrupt() as stop:
+            while self.step < cfg.total_steps:
+                yield self.step
+                row = None
+                if self.step % cfg.eval_every == 0 or self.step == cfg.total_steps:
+                    row = self._validation_row(policy, logged)
+                    self.log.write(row)
+                    self.checkpoint()
+                    self.train_returns, self.stats = [], []
+                if self.progress is not None:
+                    self.progress(self.step, row)
+                if stop.requested:
+                    self.checkpoint()
+                    raise KeyboardInterrupt(stop.requested)
+
+    def _validation_row(self, policy, logged):
+        now = time.time()
+        seconds, steps = now - self.last_row_time, self.step - self.last_row_step
+        self.last_row_time, self.last_row_step = now, self.step
+        eval_return, eval_length = validate(
+            self.test_env, lambda o: to_env_action(policy(o), self.action_space),
+            self.cfg.eval_episodes, VALIDATION_SEED)
+        return {"step": self.step, "eval_return": eval_return, "eval_length": eval_length,
+                "train_return": mean_or_nan(self.train_returns), "episodes": self.episodes,
+                **{k: REDUCERS[how]([s[k] for s in self.stats]) for k, how in logged.items()},
+                # Since the last row, before this validation: training's own pace.
+                "steps_per_s": steps / seconds, "updates_per_s": len(self.stats) / seconds,
+                "time": self.elapsed + time.time() - self.t0}
+
+    def checkpoint(self):
+        if self.run_dir is None:
+            return
+        save_checkpoint(Path(self.run_dir) / CHECKPOINT, {
+            "algo": self.algo, "config": asdict(self.cfg), "step": self.step,
+            "episodes": self.episodes, "elapsed": self.elapsed + time.time() - self.t0,
+            **{name: part.state_dict() for name, part in self.parts.items()},
+            "rngs": rng_states(self.rng)})
+
+    def finish(self):
+        """Close both envs; returns the rows logged."""
+        self.env.close()
+        self.test_env.close()
+        return self.log.rows

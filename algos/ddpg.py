@@ -18,18 +18,14 @@ Pseudocode (each line is a section of this file):
 Sections, the same in ddpg.py, sac.py and ppo.py:
     1. config  2. networks  3. losses  4. update  5. act  6. train
 """
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, ReplayBuffer,
-                          check_config, finite, load_checkpoint, load_states, make_optimizer,
-                          mean_or_nan, mlp, param, restore_rngs, rng_states, save_checkpoint,
-                          seed_everything, soft_update, to_env_action, validate)
+from algos.common import (OPTIMIZERS, ReplayBuffer, TrainingRun, check_config, finite, grad_norm,
+                          make_optimizer, mlp, param, soft_update, to_env_action)
 
 ALGO = "ddpg"
 
@@ -51,30 +47,37 @@ class DDPGConfig:
     ou_theta: float = param(0.15, "OU noise mean reversion θ (authors' earlier code)")
     ou_sigma: float = param(0.2, "OU noise scale σ (authors' earlier code)")
     ou_dt: float = param(1.0, "OU time step dt, in env steps (standard: 1)")
+    weight_decay: float = param(0.0, "L2 weight decay of the critic (0: off; Lillicrap et al.: "
+                                     "1e-2)", option=True)
+    init_final: float = param(0.0, "final layers of actor and critic drawn from ±init_final "
+                                   "(0: PyTorch's init; Lillicrap et al.: 3e-3)", option=True)
+    final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
+                            option=True)
     eval_every: int = param(500, "env steps between validations (paper 4.3)")
     eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
     optimizer: str = param("adam", "adam, sgd or adabound (paper Fig. 4b)")
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "batch_size", "buffer_size",
-                                     "tau", "ou_theta", "ou_dt", "eval_every", "eval_episodes"),
+        check_config(self, positive=("total_steps", "batch_size", "buffer_size", "tau",
+                                     "ou_theta", "ou_dt", "eval_every", "eval_episodes",
+                                     "final_lr"),
                      unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS},
-                     learning_rates=("lr_pi", "lr_q"))
+                     learning_rates=("lr_pi", "lr_q"),
+                     non_negative=("ou_sigma", "weight_decay", "init_final"))
         if self.batch_size > self.buffer_size:
             raise ValueError(f"DDPGConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
-        if self.ou_sigma < 0:
-            raise ValueError(f"DDPGConfig.ou_sigma must be non-negative, got {self.ou_sigma!r}")
 
 
 # --- 2. Networks -----------------------------------------------------------------------------
 class Actor(nn.Module):
     """μ(s) ∈ [−1, 1]^act_dim: tanh on the last layer; to_env_action scales it to the env."""
 
-    def __init__(self, obs_dim, act_dim, hidden):
+    def __init__(self, obs_dim, act_dim, hidden, init_final=0.0):
         super().__init__()
         self.mu = mlp([obs_dim, *hidden, act_dim], nn.ReLU, nn.Tanh)
+        init_last_layer(self.mu, init_final)
 
     def forward(self, o):
         return self.mu(o)
@@ -83,12 +86,23 @@ class Actor(nn.Module):
 class Critic(nn.Module):
     """Q(s, a): the state and the action concatenated at the input."""
 
-    def __init__(self, obs_dim, act_dim, hidden):
+    def __init__(self, obs_dim, act_dim, hidden, init_final=0.0):
         super().__init__()
         self.q = mlp([obs_dim + act_dim, *hidden, 1])
+        init_last_layer(self.q, init_final)
 
     def forward(self, o, a):
         return self.q(torch.cat([o, a], dim=-1)).squeeze(-1)
+
+
+@torch.no_grad()
+def init_last_layer(net, bound):
+    """Lillicrap et al.'s init: the last Linear layer's weights and biases from U(±bound),
+    so that the first outputs are near zero; bound 0 leaves PyTorch's init."""
+    if bound > 0:
+        last = [m for m in net if isinstance(m, nn.Linear)][-1]
+        last.weight.uniform_(-bound, bound)
+        last.bias.uniform_(-bound, bound)
 
 
 class OUNoise:
@@ -118,7 +132,8 @@ class OUNoise:
 # Eq. (5): ∇_θμ J = 1/N Σ_i ∇_a Q(s, a | θ^Q)|_{s=s_i, a=μ(s_i)} ∇_θμ μ(s | θ^μ)|_{s_i}
 #   ⇔ gradient descent on  L_μ = −1/N Σ_i Q(s_i, μ(s_i))  (autograd applies the chain rule)
 def loss_pi(actor, critic, batch):
-    return -critic(batch["o"], actor(batch["o"])).mean()
+    a = actor(batch["o"])
+    return -critic(batch["o"], a).mean(), a
 
 
 # TD target: y = r + γ (1 − d) Q'(s', μ'(s')),   L_Q = 1/N Σ_i (Q(s_i, a_i) − y_i)²
@@ -135,22 +150,25 @@ class DDPG:
 
     def __init__(self, obs_dim, act_dim, cfg: DDPGConfig):
         self.cfg = cfg
-        self.actor = Actor(obs_dim, act_dim, cfg.hidden).to(cfg.device)
-        self.critic = Critic(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.actor = Actor(obs_dim, act_dim, cfg.hidden, cfg.init_final).to(cfg.device)
+        self.critic = Critic(obs_dim, act_dim, cfg.hidden, cfg.init_final).to(cfg.device)
         self.actor_targ = Actor(obs_dim, act_dim, cfg.hidden).to(cfg.device)
         self.critic_targ = Critic(obs_dim, act_dim, cfg.hidden).to(cfg.device)
         self.actor_targ.load_state_dict(self.actor.state_dict())
         self.critic_targ.load_state_dict(self.critic.state_dict())
         for p in [*self.actor_targ.parameters(), *self.critic_targ.parameters()]:
             p.requires_grad_(False)            # targets move only by soft_update
-        self.pi_opt = make_optimizer(cfg.optimizer, self.actor.parameters(), cfg.lr_pi)
-        self.q_opt = make_optimizer(cfg.optimizer, self.critic.parameters(), cfg.lr_q)
+        self.pi_opt = make_optimizer(cfg.optimizer, self.actor.parameters(), cfg.lr_pi,
+                                     final_lr=cfg.final_lr)
+        self.q_opt = make_optimizer(cfg.optimizer, self.critic.parameters(), cfg.lr_q,
+                                    weight_decay=cfg.weight_decay, final_lr=cfg.final_lr)
 
     def update(self, batch):
         cfg = self.cfg
         self.q_opt.zero_grad()
         l_q, q = loss_q(self.actor_targ, self.critic, self.critic_targ, batch, cfg.gamma)
         l_q.backward()
+        grad_q = grad_norm(self.critic)
         self.q_opt.step()
 
         # The actor's loss goes through the critic: freeze the critic so that this step
@@ -158,15 +176,20 @@ class DDPG:
         for p in self.critic.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
-        l_pi = loss_pi(self.actor, self.critic, batch)
+        l_pi, a = loss_pi(self.actor, self.critic, batch)
         l_pi.backward()
+        grad_pi = grad_norm(self.actor)
         self.pi_opt.step()
         for p in self.critic.parameters():
             p.requires_grad_(True)
 
         soft_update(self.actor_targ, self.actor, cfg.tau)
         soft_update(self.critic_targ, self.critic, cfg.tau)
-        return {"loss_q": l_q.item(), "loss_pi": l_pi.item(), "q_mean": q.mean().item()}
+        # Diagnostics. q_mean, q_max beside the returns seen: a critic that overestimates.
+        # saturation: the share of μ(s) at the tanh's edge, where the actor learns no more.
+        return {"loss_q": l_q.item(), "loss_pi": l_pi.item(), "q_mean": q.mean().item(),
+                "q_max": q.max().item(), "saturation": (a.abs() > 0.99).float().mean().item(),
+                "grad_q": grad_q, "grad_pi": grad_pi}
 
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -191,81 +214,34 @@ class DDPG:
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
+# Per validation row, over the updates since the last: each statistic's mean, or its max.
+LOGGED = {"loss_q": "mean", "loss_pi": "mean", "q_mean": "mean", "q_max": "max",
+          "saturation": "mean", "grad_q": "mean", "grad_pi": "mean"}
+
+
 def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
-    """Train DDPG on env_fn() for cfg.total_steps env steps.
+    """Train DDPG on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir: where progress.csv and checkpoint.pt go (None: keep nothing on disk).
-    resume: continue from run_dir/checkpoint.pt (a new episode starts: the simulator's
-        state within an episode is not saved).
-    progress: called after every env step with (step, row), row being the latest
-        validation's log row or None.
-    Returns the list of log rows. Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
+    run_dir, resume, progress: as common.TrainingRun, which does the plumbing (validation,
+    log, checkpoints, Ctrl-C). Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
-    seed_everything(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
-    env, test_env = env_fn(), env_fn()
-    if not isinstance(env.action_space, gym.spaces.Box):
-        raise ValueError(f"DDPG needs a Box action space, got {env.action_space}")
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    agent = DDPG(obs_dim, act_dim, cfg)
-    buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
-    noise = OUNoise(act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, rng)
-    log, step, episodes, elapsed = ProgressLog(run_dir), 0, 0, 0.0
-
-    if resume:
-        state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
-        load_states(state, {"agent": agent, "buffer": buf})
-        noise.x[:] = state["ou_x"].numpy()
-        restore_rngs(state["rngs"], rng)
-        step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
-        log.resume_at(step)                    # rows after the checkpoint are written again
-
-    def checkpoint():
-        if run_dir is not None:
-            save_checkpoint(f"{run_dir}/{CHECKPOINT}", {
-                "algo": ALGO, "config": asdict(cfg), "step": step, "episodes": episodes,
-                "elapsed": elapsed + time.time() - start, "agent": agent.state_dict(),
-                "buffer": buf.state_dict(), "ou_x": torch.as_tensor(noise.x),
-                "rngs": rng_states(rng)})
-
-    start = time.time()
-    env.action_space.seed(cfg.seed + step)     # for any wrapper that samples the space
-    o, _ = env.reset(seed=cfg.seed + step)
+    run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
+    agent = DDPG(run.obs_dim, run.act_dim, cfg)
+    buf = ReplayBuffer(run.obs_dim, run.act_dim, cfg.buffer_size, cfg.device)
+    noise = OUNoise(run.act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, run.rng)
+    # The OU state is not in the checkpoint: every episode starts it afresh, a resumed
+    # run's first one too.
+    o = run.start(agent=agent, buffer=buf)                                # plumbing
     noise.reset()
-    ep_ret, train_returns, stats = 0.0, [], []
-    with DeferredInterrupt() as stop:
-        while step < cfg.total_steps:
-            a = agent.act(o, noise())
-            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
-            # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
-            # episode was cut short, not ended: the value of s' still counts in the target.
-            buf.store(o, a, r, o2, terminated)
-            o, ep_ret, step = o2, ep_ret + r, step + 1
-            if terminated or truncated:
-                train_returns.append(ep_ret)
-                o, _ = env.reset()
-                noise.reset()
-                ep_ret, episodes = 0.0, episodes + 1
-
-            if buf.n >= cfg.update_after:
-                stats.append(agent.update(buf.sample(cfg.batch_size, rng)))
-
-            row = None
-            if step % cfg.eval_every == 0 or step == cfg.total_steps:
-                eval_return, eval_length = validate(test_env, lambda x: to_env_action(
-                    agent.policy(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
-                row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
-                       "train_return": mean_or_nan(train_returns), "episodes": episodes,
-                       **{k: mean_or_nan([s[k] for s in stats]) for k in ("loss_q", "loss_pi", "q_mean")},
-                       "time": elapsed + time.time() - start}
-                log.write(row)
-                checkpoint()
-                train_returns, stats = [], []
-            if progress is not None:
-                progress(step, row)
-            if stop.requested:
-                checkpoint()
-                raise KeyboardInterrupt(stop.requested)
-    env.close()
-    test_env.close()
-    return log.rows
+    for _ in run.steps(agent.policy, LOGGED):                             # plumbing
+        a = agent.act(o, noise())
+        o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
+        # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
+        # episode was cut short, not ended: the value of s' still counts in the target.
+        buf.store(o, a, r, o2, terminated)
+        o = o_next
+        if terminated or truncated:
+            noise.reset()
+        if buf.n >= cfg.update_after:
+            run.record(agent.update(buf.sample(cfg.batch_size, run.rng)))
+    return run.finish()

@@ -16,18 +16,14 @@ Pseudocode (sections as in ddpg.py and sac.py):
         discard the rollout                                         # 4. update
     every eval_every steps: validate with a = μ(s), log, checkpoint
 """
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, check_config,
-                          finite, load_checkpoint, load_states, make_optimizer, mean_or_nan, mlp,
-                          param, restore_rngs, rng_states, save_checkpoint, seed_everything,
-                          to_env_action, validate)
+from algos.common import (OPTIMIZERS, TrainingRun, check_config, finite, grad_norm, make_optimizer,
+                          mlp, param, to_env_action)
 
 ALGO = "ppo"
 
@@ -48,17 +44,23 @@ class PPOConfig:
     clip_eps: float = param(0.2, "clip range ε of eq. (7) (standard value of [19]; paper silent)")
     log_std_init: float = param(-0.5, "initial log σ of the Gaussian policy (standard value)")
     normalize_adv: bool = param(True, "normalise advantages per minibatch (standard practice)")
+    target_kl: float = param(0.0, "stop a rollout's epochs once the KL from π_old passes 1.5 "
+                                  "target_kl (0: off, all epochs; Spinning Up: 0.01)", option=True)
+    max_grad_norm: float = param(0.0, "clip each gradient step's norm to this (0: off; "
+                                      "CleanRL: 0.5)", option=True)
+    final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
+                            option=True)
     eval_every: int = param(500, "env steps between validations (paper 4.3)")
     eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
     optimizer: str = param("adam", "adam, sgd or adabound")
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "rollout_steps",
-                                     "minibatch_size", "epochs", "clip_eps", "eval_every",
-                                     "eval_episodes"),
+        check_config(self, positive=("total_steps", "rollout_steps", "minibatch_size", "epochs",
+                                     "clip_eps", "eval_every", "eval_episodes", "final_lr"),
                      unit_interval=("gamma", "lam"), choices={"optimizer": OPTIMIZERS},
-                     learning_rates=("lr_pi", "lr_v"))
+                     learning_rates=("lr_pi", "lr_v"),
+                     non_negative=("target_kl", "max_grad_norm"))
         if self.minibatch_size > self.rollout_steps:
             raise ValueError(f"PPOConfig.minibatch_size ({self.minibatch_size}) must not exceed "
                              f"rollout_steps ({self.rollout_steps})")
@@ -81,7 +83,7 @@ class GaussianActor(nn.Module):
         return self.distribution(o).log_prob(a).sum(-1)
 
 
-class Critic(nn.Module):
+class VNet(nn.Module):
     """V(s)."""
 
     def __init__(self, obs_dim, hidden):
@@ -123,6 +125,20 @@ def loss_v(v, ret):
     return ((v - ret) ** 2).mean()
 
 
+@torch.no_grad()
+def approx_kl(logp, logp_old):
+    """KL(π_old ‖ π) estimated from samples of π_old: E[r − 1 − log r], r = π/π_old
+    (never negative, unlike E[−log r])."""
+    log_ratio = logp - logp_old
+    return (log_ratio.exp() - 1 - log_ratio).mean().item()
+
+
+def explained_variance(values, returns):
+    """1 − Var(returns − V) / Var(returns)."""
+    var = np.var(returns)
+    return float("nan") if var == 0 else float(1 - np.var(returns - values) / var)
+
+
 # --- 4. Update -----------------------------------------------------------------------------------
 class Rollout:
     """The last `size` transitions collected with the current policy (discarded after use)."""
@@ -143,6 +159,13 @@ class Rollout:
     def full(self):
         return self.n == self.size
 
+    def end_episode(self):
+        """Mark the last transition as the end of its episode, keeping `terminated`: a
+        resumed run starts a new episode, and GAE must not carry the new episode's
+        advantages back into the old one (it still bootstraps from the old one's o2)."""
+        if self.n:
+            self.ended[self.n - 1] = 1.0
+
     def state_dict(self):
         return {**{k: torch.as_tensor(getattr(self, k)) for k in self.KEYS}, "n": self.n}
 
@@ -158,9 +181,11 @@ class PPO:
     def __init__(self, obs_dim, act_dim, cfg: PPOConfig):
         self.cfg = cfg
         self.pi = GaussianActor(obs_dim, act_dim, cfg.hidden, cfg.log_std_init).to(cfg.device)
-        self.v = Critic(obs_dim, cfg.hidden).to(cfg.device)
-        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi)
-        self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v)
+        self.v = VNet(obs_dim, cfg.hidden).to(cfg.device)
+        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi,
+                                     final_lr=cfg.final_lr)
+        self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
+                                    final_lr=cfg.final_lr)
 
     def update(self, rollout: Rollout, rng: np.random.Generator):
         cfg, dev = self.cfg, self.cfg.device
@@ -171,8 +196,14 @@ class PPO:
         adv = gae(rollout.r, v_old, v_next, rollout.terminated, rollout.ended, cfg.gamma, cfg.lam)
         adv, ret = tensor(adv), tensor(adv + v_old)
 
-        losses, last_epoch = [], []
+        losses, norms, last_epoch, epochs_run = [], [], [], 0
         for epoch in range(cfg.epochs):
+            # Spinning Up's early stop: once π has moved too far from π_old on this
+            # rollout, the remaining epochs would only push it further out of the clip.
+            if cfg.target_kl > 0 and epoch > 0 and \
+                    approx_kl(self.pi.log_prob(o, a), logp_old) > 1.5 * cfg.target_kl:
+                break
+            epochs_run, last_epoch = epochs_run + 1, []
             order = rng.permutation(rollout.n)
             for start in range(0, rollout.n, cfg.minibatch_size):
                 idx = torch.as_tensor(order[start:start + cfg.minibatch_size])
@@ -183,23 +214,33 @@ class PPO:
                 self.pi_opt.zero_grad()
                 l_pi = loss_pi(logp, logp_old[idx], mb_adv, cfg.clip_eps)
                 l_pi.backward()
+                grad_pi = grad_norm(self.pi, cfg.max_grad_norm)
                 self.pi_opt.step()
                 self.v_opt.zero_grad()
                 l_v = loss_v(self.v(o[idx]), ret[idx])
                 l_v.backward()
+                grad_v = grad_norm(self.v, cfg.max_grad_norm)
                 self.v_opt.step()
                 losses.append(torch.stack([l_pi.detach(), l_v.detach()]))
-                if epoch == cfg.epochs - 1:
-                    last_epoch.append((logp.detach() - logp_old[idx]))
+                norms.append((grad_pi, grad_v))
+                last_epoch.append((logp.detach() - logp_old[idx]))
         rollout.n = 0                           # on-policy: the rollout is used once
-        # Diagnostics of the last epoch: how far the policy moved from π_old (KL estimate
-        # E[r − 1 − log r]) and the fraction of samples outside the clip range.
+        # Diagnostics. kl, clip_frac: of the last epoch's minibatches, how far the policy
+        # had moved from π_old (KL estimate E[r − 1 − log r]) and the share of samples
+        # outside the clip range. approx_kl: the same KL after the whole update, on the
+        # whole rollout. explained_variance: how much of the returns' variance V(s)
+        # (before the update) explains; 1 is perfect, 0 no better than a constant.
         log_ratio = torch.cat(last_epoch)
         l_pi_mean, l_v_mean = torch.stack(losses).mean(0).tolist()
+        kl_after = approx_kl(self.pi.log_prob(o, a), logp_old)
         return {"loss_pi": l_pi_mean, "loss_v": l_v_mean,
                 "kl": (log_ratio.exp() - 1 - log_ratio).mean().item(),
                 "clip_frac": ((log_ratio.exp() - 1).abs() > cfg.clip_eps).float().mean().item(),
-                "std": self.pi.log_std.exp().mean().item()}
+                "std": self.pi.log_std.exp().mean().item(), "approx_kl": kl_after,
+                "approx_kl_max": kl_after,
+                "explained_variance": explained_variance(v_old, ret.cpu().numpy()),
+                "epochs": epochs_run, "grad_pi": float(np.mean([n[0] for n in norms])),
+                "grad_v": float(np.mean([n[1] for n in norms]))}
 
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -233,73 +274,33 @@ def env_action(a, action_space):
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
+# Per validation row: each statistic's mean over the rollout updates since the last, or
+# its max where the mean hides the story.
+LOGGED = {"loss_pi": "mean", "loss_v": "mean", "kl": "mean", "clip_frac": "mean", "std": "mean",
+          "approx_kl": "mean", "approx_kl_max": "max", "explained_variance": "mean",
+          "epochs": "mean", "grad_pi": "mean", "grad_v": "mean"}
+
+
 def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
-    """Train PPO on env_fn() for cfg.total_steps env steps.
+    """Train PPO on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    Arguments and return value as ddpg.train. A checkpoint also holds the rollout
-    collected so far, so a resumed run goes on with it.
+    run_dir, resume, progress: as common.TrainingRun, which does the plumbing (validation,
+    log, checkpoints, Ctrl-C). A checkpoint also holds the rollout collected so far, so a
+    resumed run goes on with it.
     """
-    seed_everything(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
-    env, test_env = env_fn(), env_fn()
-    if not isinstance(env.action_space, gym.spaces.Box):
-        raise ValueError(f"PPO needs a Box action space, got {env.action_space}")
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    agent = PPO(obs_dim, act_dim, cfg)
-    rollout = Rollout(obs_dim, act_dim, cfg.rollout_steps)
-    log, step, episodes, elapsed = ProgressLog(run_dir), 0, 0, 0.0
-
-    if resume:
-        state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
-        load_states(state, {"agent": agent, "rollout": rollout})
-        restore_rngs(state["rngs"], rng)
-        step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
-        log.resume_at(step)                    # rows after the checkpoint are written again
-
-    def checkpoint():
-        if run_dir is not None:
-            save_checkpoint(f"{run_dir}/{CHECKPOINT}", {
-                "algo": ALGO, "config": asdict(cfg), "step": step, "episodes": episodes,
-                "elapsed": elapsed + time.time() - start, "agent": agent.state_dict(),
-                "rollout": rollout.state_dict(), "rngs": rng_states(rng)})
-
-    start = time.time()
-    env.action_space.seed(cfg.seed + step)     # for any wrapper that samples the space
-    o, _ = env.reset(seed=cfg.seed + step)
-    ep_ret, train_returns, stats = 0.0, [], []
-    with DeferredInterrupt() as stop:
-        while step < cfg.total_steps:
-            a, logp = agent.act(o)
-            o2, r, terminated, truncated, _ = env.step(env_action(a, env.action_space))
-            # o2 is the real last observation even when the episode ended: GAE bootstraps
-            # from it at a truncation (see gae).
-            rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
-            o, ep_ret, step = o2, ep_ret + r, step + 1
-            if terminated or truncated:
-                train_returns.append(ep_ret)
-                o, _ = env.reset()
-                ep_ret, episodes = 0.0, episodes + 1
-
-            if rollout.full():
-                stats.append(agent.update(rollout, rng))
-
-            row = None
-            if step % cfg.eval_every == 0 or step == cfg.total_steps:
-                eval_return, eval_length = validate(test_env, lambda x: to_env_action(
-                    agent.policy(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
-                row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
-                       "train_return": mean_or_nan(train_returns), "episodes": episodes,
-                       **{k: mean_or_nan([s[k] for s in stats])
-                          for k in ("loss_pi", "loss_v", "kl", "clip_frac", "std")},
-                       "time": elapsed + time.time() - start}
-                log.write(row)
-                checkpoint()
-                train_returns, stats = [], []
-            if progress is not None:
-                progress(step, row)
-            if stop.requested:
-                checkpoint()
-                raise KeyboardInterrupt(stop.requested)
-    env.close()
-    test_env.close()
-    return log.rows
+    run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
+    agent = PPO(run.obs_dim, run.act_dim, cfg)
+    rollout = Rollout(run.obs_dim, run.act_dim, cfg.rollout_steps)
+    o = run.start(agent=agent, rollout=rollout)                           # plumbing
+    if run.resumed:
+        rollout.end_episode()              # the partial episode cannot go on after a resume
+    for _ in run.steps(agent.policy, LOGGED):                             # plumbing
+        a, logp = agent.act(o)
+        o2, r, terminated, truncated, o_next = run.env_step(env_action(a, run.action_space))
+        # o2 is the real last observation even when the episode ended: GAE bootstraps
+        # from it at a truncation (see gae).
+        rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
+        o = o_next
+        if rollout.full():
+            run.record(agent.update(rollout, run.rng))
+    return run.finish()

@@ -30,18 +30,14 @@ Pseudocode (sections as in ddpg.py and ppo.py):
             V' ← (1 − τ) V' + τ V                                     # 4. update
         every eval_every steps: validate with a = tanh(μ(s)), log, checkpoint
 """
-import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
-import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (CHECKPOINT, OPTIMIZERS, DeferredInterrupt, ProgressLog, ReplayBuffer,
-                          check_config, finite, load_checkpoint, load_states, make_optimizer,
-                          mean_or_nan, mlp, param, restore_rngs, rng_states, save_checkpoint,
-                          seed_everything, soft_update, to_env_action, validate)
+from algos.common import (OPTIMIZERS, ReplayBuffer, TrainingRun, check_config, finite, grad_norm,
+                          make_optimizer, mlp, param, soft_update, to_env_action)
 
 ALGO = "sac"
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0     # keeps σ in a sane range (standard in SAC codes)
@@ -63,17 +59,20 @@ class SACConfig:
     tau: float = param(1e-3, "soft update of the V target, τ (as DDPG, authors' earlier code)")
     update_after: int = param(300, "env steps before the first update (as DDPG)")
     two_q: bool = param(False, "two soft Q networks, minimum in the V and π losses ([18])")
+    policy_reg: float = param(0.0, "penalty on the pre-tanh μ and log σ (0: off; Haarnoja's v1 "
+                                   "code: 1e-3)", option=True)
+    final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
+                            option=True)
     eval_every: int = param(500, "env steps between validations (paper 4.3)")
     eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
     optimizer: str = param("adam", "adam, sgd or adabound")
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "inv_alpha",
-                                     "batch_size", "buffer_size", "tau", "eval_every",
-                                     "eval_episodes"),
+        check_config(self, positive=("total_steps", "inv_alpha", "batch_size", "buffer_size",
+                                     "tau", "eval_every", "eval_episodes", "final_lr"),
                      unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS},
-                     learning_rates=("lr_pi", "lr_q", "lr_v"))
+                     learning_rates=("lr_pi", "lr_q", "lr_v"), non_negative=("policy_reg",))
         if self.batch_size > self.buffer_size:
             raise ValueError(f"SACConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
@@ -94,11 +93,17 @@ class SquashedGaussianActor(nn.Module):
         self.log_std = nn.Linear(hidden[-1], act_dim)
 
     def forward(self, o, deterministic=False):
+        a, logp, _, _ = self.sample(o, deterministic)
+        return a, logp
+
+    def sample(self, o, deterministic=False):
+        """(a, log π(a|s), μ(s), log σ(s)): forward() with the Gaussian's parameters."""
         h = self.body(o)
         mu = finite(self.mu(h), "the policy's μ(s)")
-        std = self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX).exp()
+        log_std = self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
+        std = log_std.exp()
         u = mu if deterministic else mu + std * torch.randn_like(mu)   # reparameterised
-        return torch.tanh(u), squashed_log_prob(u, mu, std)
+        return torch.tanh(u), squashed_log_prob(u, mu, std), mu, log_std
 
 
 # Change of variables for a = tanh(u):  log π(a|s) = log N(u; μ, σ) − Σ_i log(1 − tanh²(u_i))
@@ -143,19 +148,28 @@ def min_q(qs, o, a):
 def loss_v(v, qs, batch, a_new, logp_new, alpha):
     with torch.no_grad():                      # the target is data for V
         target = min_q(qs, batch["o"], a_new) - alpha * logp_new
-    return 0.5 * ((v(batch["o"]) - target) ** 2).mean()
+    values = v(batch["o"])
+    return 0.5 * ((values - target) ** 2).mean(), values
 
 
 # [18] eq. 7-8: J_Q = E[½ (Q(s, a) − Q̂)²],  Q̂ = r + γ (1 − d) V'(s')
 def loss_q(qs, v_targ, batch, gamma):
     with torch.no_grad():                      # trap: detach the target
         backup = batch["r"] + gamma * (1 - batch["d"]) * v_targ(batch["o2"])
-    return sum(0.5 * ((q(batch["o"], batch["a"]) - backup) ** 2).mean() for q in qs)
+    values = [q(batch["o"], batch["a"]) for q in qs]
+    return sum(0.5 * ((q - backup) ** 2).mean() for q in values), values[0]
 
 
 # [18] eq. 10 with eq. 11's reparameterisation:  J_π = E_s,ξ[α log π(ã|s) − Q(s, ã)]
 def loss_pi(qs, batch, a_new, logp_new, alpha):
     return (alpha * logp_new - min_q(qs, batch["o"], a_new)).mean()
+
+
+# Haarnoja's SAC v1 code, not in [18]'s text: a small penalty on the policy's pre-tanh
+# Gaussian, L_reg = reg · ½ (mean (log σ)² + mean μ²), which keeps μ out of the tanh's flat
+# ends (option policy_reg; the paper's setting is 0).
+def policy_regularization(mu, log_std, reg):
+    return reg * 0.5 * ((log_std ** 2).mean() + (mu ** 2).mean())
 
 
 # --- 4. Update -----------------------------------------------------------------------------------
@@ -173,41 +187,54 @@ class SAC:
         self.v_targ.load_state_dict(self.v.state_dict())
         for p in self.v_targ.parameters():
             p.requires_grad_(False)            # V' moves only by soft_update
-        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi)
-        self.q_opt = make_optimizer(cfg.optimizer, self.qs.parameters(), cfg.lr_q)
-        self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v)
+        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi,
+                                     final_lr=cfg.final_lr)
+        self.q_opt = make_optimizer(cfg.optimizer, self.qs.parameters(), cfg.lr_q,
+                                    final_lr=cfg.final_lr)
+        self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
+                                    final_lr=cfg.final_lr)
 
     def update(self, batch):
         cfg = self.cfg
         # One reparameterised sample ã ~ π(·|s) serves all three losses: detached for the
         # V target, with its graph for the policy loss.
-        a_new, logp_new = self.pi(batch["o"])
+        a_new, logp_new, mu, log_std = self.pi.sample(batch["o"])
 
         # Critics first. Trap on torch 2.x: building the policy loss through Q, then
         # stepping Q's optimizer, then calling backward on the policy loss fails ("modified
         # by an inplace operation"). So V and Q are stepped first, and the policy loss is
         # built afterwards, through the updated Q, whose parameters are frozen for it.
         self.v_opt.zero_grad()
-        l_v = loss_v(self.v, self.qs, batch, a_new.detach(), logp_new.detach(), cfg.alpha)
+        l_v, v = loss_v(self.v, self.qs, batch, a_new.detach(), logp_new.detach(), cfg.alpha)
         l_v.backward()
+        grad_v = grad_norm(self.v)
         self.v_opt.step()
         self.q_opt.zero_grad()
-        l_q = loss_q(self.qs, self.v_targ, batch, cfg.gamma)
+        l_q, q = loss_q(self.qs, self.v_targ, batch, cfg.gamma)
         l_q.backward()
+        grad_q = grad_norm(self.qs)
         self.q_opt.step()
 
         for p in self.qs.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
         l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
+        if cfg.policy_reg > 0:
+            l_pi = l_pi + policy_regularization(mu, log_std, cfg.policy_reg)
         l_pi.backward()
+        grad_pi = grad_norm(self.pi)
         self.pi_opt.step()
         for p in self.qs.parameters():
             p.requires_grad_(True)
 
         soft_update(self.v_targ, self.v, cfg.tau)
+        # Diagnostics. entropy (−log π) falling far below zero: a narrow σ, or a mean μ
+        # pushed deep into the tanh's flat ends (mu_abs large); log_std tells which.
         return {"loss_q": l_q.item(), "loss_v": l_v.item(), "loss_pi": l_pi.item(),
-                "entropy": -logp_new.mean().item()}
+                "entropy": -logp_new.mean().item(), "mu_abs": mu.abs().mean().item(),
+                "log_std": log_std.mean().item(), "q_mean": q.mean().item(),
+                "q_max": q.max().item(), "v_mean": v.mean().item(), "grad_q": grad_q,
+                "grad_v": grad_v, "grad_pi": grad_pi}
 
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -232,74 +259,30 @@ class SAC:
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
+# Per validation row, over the updates since the last: each statistic's mean, or its max
+# where the mean hides the story.
+LOGGED = {"loss_q": "mean", "loss_v": "mean", "loss_pi": "mean", "entropy": "mean",
+          "mu_abs": "mean", "log_std": "mean", "q_mean": "mean", "q_max": "max",
+          "v_mean": "mean", "grad_q": "mean", "grad_v": "mean", "grad_pi": "mean"}
+
+
 def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
-    """Train SAC on env_fn() for cfg.total_steps env steps.
+    """Train SAC on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    Arguments and return value as ddpg.train: run_dir for progress.csv and checkpoint.pt,
-    resume from run_dir, progress(step, row) after every env step; Ctrl-C saves a
-    checkpoint, then raises KeyboardInterrupt.
+    run_dir, resume, progress: as common.TrainingRun, which does the plumbing (validation,
+    log, checkpoints, Ctrl-C). Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
-    seed_everything(cfg.seed)
-    rng = np.random.default_rng(cfg.seed)
-    env, test_env = env_fn(), env_fn()
-    if not isinstance(env.action_space, gym.spaces.Box):
-        raise ValueError(f"SAC needs a Box action space, got {env.action_space}")
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    agent = SAC(obs_dim, act_dim, cfg)
-    buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
-    log, step, episodes, elapsed = ProgressLog(run_dir), 0, 0, 0.0
-
-    if resume:
-        state = load_checkpoint(f"{run_dir}/{CHECKPOINT}", ALGO)
-        load_states(state, {"agent": agent, "buffer": buf})
-        restore_rngs(state["rngs"], rng)
-        step, episodes, elapsed = state["step"], state["episodes"], state["elapsed"]
-        log.resume_at(step)                    # rows after the checkpoint are written again
-
-    def checkpoint():
-        if run_dir is not None:
-            save_checkpoint(f"{run_dir}/{CHECKPOINT}", {
-                "algo": ALGO, "config": asdict(cfg), "step": step, "episodes": episodes,
-                "elapsed": elapsed + time.time() - start, "agent": agent.state_dict(),
-                "buffer": buf.state_dict(), "rngs": rng_states(rng)})
-
-    start = time.time()
-    env.action_space.seed(cfg.seed + step)     # for any wrapper that samples the space
-    o, _ = env.reset(seed=cfg.seed + step)
-    ep_ret, train_returns, stats = 0.0, [], []
-    with DeferredInterrupt() as stop:
-        while step < cfg.total_steps:
-            a = agent.act(o)
-            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
-            # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
-            # episode was cut short, not ended: V'(s') still counts in the backup.
-            buf.store(o, a, r, o2, terminated)
-            o, ep_ret, step = o2, ep_ret + r, step + 1
-            if terminated or truncated:
-                train_returns.append(ep_ret)
-                o, _ = env.reset()
-                ep_ret, episodes = 0.0, episodes + 1
-
-            if buf.n >= cfg.update_after:
-                stats.append(agent.update(buf.sample(cfg.batch_size, rng)))
-
-            row = None
-            if step % cfg.eval_every == 0 or step == cfg.total_steps:
-                eval_return, eval_length = validate(test_env, lambda x: to_env_action(
-                    agent.policy(x), env.action_space), cfg.eval_episodes, cfg.seed + 10_000)
-                row = {"step": step, "eval_return": eval_return, "eval_length": eval_length,
-                       "train_return": mean_or_nan(train_returns), "episodes": episodes,
-                       **{k: mean_or_nan([s[k] for s in stats])
-                          for k in ("loss_q", "loss_v", "loss_pi", "entropy")},
-                       "time": elapsed + time.time() - start}
-                log.write(row)
-                checkpoint()
-                train_returns, stats = [], []
-            if progress is not None:
-                progress(step, row)
-            if stop.requested:
-                checkpoint()
-                raise KeyboardInterrupt(stop.requested)
-    env.close()
-    test_env.close()
-    return log.rows
+    run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
+    agent = SAC(run.obs_dim, run.act_dim, cfg)
+    buf = ReplayBuffer(run.obs_dim, run.act_dim, cfg.buffer_size, cfg.device)
+    o = run.start(agent=agent, buffer=buf)                                # plumbing
+    for _ in run.steps(agent.policy, LOGGED):                             # plumbing
+        a = agent.act(o)
+        o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
+        # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
+        # episode was cut short, not ended: V'(s') still counts in the backup.
+        buf.store(o, a, r, o2, terminated)
+        o = o_next
+        if buf.n >= cfg.update_after:
+            run.record(agent.update(buf.sample(cfg.batch_size, run.rng)))
+    return run.finish()

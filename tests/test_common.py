@@ -1,4 +1,5 @@
 """The shared pieces: networks, soft update, replay buffer, AdaBound, checkpoints, configs."""
+import dataclasses
 import os
 import signal
 
@@ -7,12 +8,13 @@ import numpy as np
 import pytest
 import torch
 
-from algos.common import (AdaBound, DeferredInterrupt, ReplayBuffer, load_checkpoint,
-                          make_optimizer, mlp, save_checkpoint, seed_everything, soft_update,
-                          to_env_action)
+from algos.common import (AdaBound, DeferredInterrupt, ReplayBuffer, TrainingRun, config_from_dict,
+                          grad_norm, load_checkpoint, make_optimizer, mlp, save_checkpoint,
+                          seed_everything, soft_update, to_env_action)
 from algos.ddpg import DDPGConfig
 from algos.ppo import PPOConfig
 from algos.sac import SACConfig
+from tests.toy_env import PointToOrigin
 
 
 def test_mlp_has_the_asked_layer_sizes():
@@ -143,3 +145,36 @@ def test_first_ctrl_c_is_deferred_and_the_second_interrupts():
         assert stop.requested
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_every_run_validates_on_the_same_episodes_whatever_its_seed():
+    # A fixed policy, two training seeds: the training episodes differ, the validation
+    # episodes (seeds VALIDATION_SEED + k) do not, so their returns are the same.
+    def returns(seed):
+        run = TrainingRun("sac", PointToOrigin, SACConfig(seed=seed, total_steps=40,
+                                                          eval_every=40, eval_episodes=2))
+        run.start()
+        for _ in run.steps(lambda o: np.zeros(2), logged={}):
+            run.env_step(np.array([0.5, -0.5], np.float32))
+        rows = run.finish()
+        return rows[0]["eval_return"], rows[0]["train_return"]
+
+    (eval_0, train_0), (eval_1, train_1) = returns(0), returns(1)
+    assert eval_0 == eval_1 and train_0 != train_1
+
+
+def test_a_config_from_before_an_option_existed_reads_with_the_options_default():
+    recorded = dataclasses.asdict(PPOConfig())
+    del recorded["target_kl"]                             # an option added later: its default
+    assert config_from_dict(PPOConfig, recorded).target_kl == 0.0
+    del recorded["gamma"]                                 # a field every run has recorded
+    with pytest.raises(ValueError, match=r"missing field\(s\) \['gamma'\]"):
+        config_from_dict(PPOConfig, recorded)
+
+
+def test_grad_norm_is_the_norm_before_the_clip_and_the_clip_holds():
+    net = torch.nn.Linear(2, 1, bias=False)
+    net.weight.grad = torch.tensor([[3.0, 4.0]])
+    assert grad_norm(net) == pytest.approx(5.0)
+    assert grad_norm(net, max_norm=1.0) == pytest.approx(5.0)
+    assert net.weight.grad.norm().item() == pytest.approx(1.0)

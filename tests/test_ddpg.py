@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 import torch
 
+from algos.common import WALL_CLOCK
 from algos.ddpg import DDPG, DDPGConfig, OUNoise, loss_pi, loss_q, train
-from tests.toy_env import PointToOrigin
+from tests.toy_env import PointToOrigin, after_one_update
 
 SMALL = dict(hidden=(64, 64), tau=0.005, eval_episodes=5)
 
@@ -38,7 +39,7 @@ def test_critic_loss_is_the_td_error_squared_by_hand():
 
 def test_actor_loss_is_minus_the_mean_q_of_the_actor_s_action():
     # −mean(Q(s, μ(s))) = −mean(1 + 2·0.5, 2 + 2·1) = −3
-    assert loss_pi(HalfActor(), LinearQ(), batch()).item() == pytest.approx(-3.0)
+    assert loss_pi(HalfActor(), LinearQ(), batch())[0].item() == pytest.approx(-3.0)
 
 
 def test_ou_noise_reverts_to_its_mean():
@@ -81,7 +82,7 @@ def test_ddpg_learns_the_toy_task():
 
 def test_same_seed_gives_identical_losses_and_returns():
     cfg = DDPGConfig(total_steps=600, eval_every=300, update_after=100, **SMALL)
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "time"} for r in rows]
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in WALL_CLOCK} for r in rows]
     assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
 
 
@@ -93,3 +94,23 @@ def test_resume_continues_from_the_checkpoint_and_appends(tmp_path):
     assert [r["step"] for r in rows] == [600]
     lines = (tmp_path / "progress.csv").read_text().splitlines()
     assert [line.split(",")[0] for line in lines] == ["step", "200", "400", "600"]
+
+
+def test_lillicraps_options_weight_decay_and_final_layer_init():
+    agent = DDPG(4, 2, DDPGConfig(hidden=(16, 16), init_final=3e-3))
+    for net in (agent.actor.mu, agent.critic.q):
+        last = [m for m in net if isinstance(m, torch.nn.Linear)][-1]
+        assert last.weight.abs().max() <= 3e-3 and last.bias.abs().max() <= 3e-3
+
+    def critic(weight_decay):
+        return after_one_update(lambda: DDPG(4, 2, DDPGConfig(hidden=(16, 16),
+                                                              weight_decay=weight_decay)), "critic")
+
+    plain, stats = critic(0.0)
+    assert not torch.equal(plain, critic(1e-2)[0])
+    assert 0 <= stats["saturation"] <= 1 and stats["q_max"] >= stats["q_mean"]
+
+
+def test_adabound_closes_in_on_the_final_lr_of_the_config():
+    agent = DDPG(4, 2, DDPGConfig(hidden=(16, 16), optimizer="adabound", final_lr=0.01))
+    assert agent.pi_opt.param_groups[0]["final_lr"] == 0.01

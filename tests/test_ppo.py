@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 import torch
 
+from algos.common import WALL_CLOCK
 from algos.ppo import PPO, PPOConfig, Rollout, gae, loss_pi, loss_v, train
 from tests.toy_env import PointToOrigin
 
@@ -77,7 +78,7 @@ def test_ppo_learns_the_toy_task():
 
 def test_same_seed_gives_identical_losses_and_returns():
     cfg = PPOConfig(total_steps=600, eval_every=300, epochs=3)
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "time"} for r in rows]
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in WALL_CLOCK} for r in rows]
     assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
 
 
@@ -89,3 +90,55 @@ def test_resume_keeps_the_partial_rollout(tmp_path):
     rows = train(PointToOrigin, PPOConfig(total_steps=600, eval_every=300, epochs=2),
                  run_dir=tmp_path, resume=True)
     assert [r["step"] for r in rows] == [600]
+
+
+def test_a_resume_ends_the_partial_episode_but_still_bootstraps_from_it(tmp_path):
+    # 290 steps: one update at 256, then 34 transitions of an episode cut at its 20th step
+    # (episodes last 30). The resumed run starts a new episode: GAE must see the old one end.
+    train(PointToOrigin, PPOConfig(total_steps=290, eval_every=290, epochs=2), run_dir=tmp_path)
+    train(PointToOrigin, PPOConfig(total_steps=300, eval_every=300, epochs=2), run_dir=tmp_path,
+          resume=True)
+    rollout = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["rollout"]
+    assert rollout["n"] == 44
+    assert rollout["ended"][33] == 1.0 and rollout["terminated"][33] == 0.0
+    assert rollout["ended"][32] == 0.0
+
+
+def one_update(**options):
+    """PPO after one update on a 32-step rollout of the toy task, and the update's stats."""
+    torch.manual_seed(0)
+    cfg = PPOConfig(rollout_steps=32, minibatch_size=16, epochs=10, hidden=(16, 16), **options)
+    env, rng = PointToOrigin(), np.random.default_rng(0)
+    agent, rollout = PPO(4, 2, cfg), Rollout(4, 2, 32)
+    o, _ = env.reset(seed=0)
+    while not rollout.full():
+        a, logp = agent.act(o)
+        o2, r, terminated, truncated, _ = env.step(a)
+        rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
+        o = env.reset()[0] if terminated or truncated else o2
+    before = torch.cat([p.detach().clone().ravel() for p in agent.pi.parameters()])
+    stats = agent.update(rollout, rng)
+    after = torch.cat([p.detach().ravel() for p in agent.pi.parameters()])
+    return stats, (after - before).norm().item()
+
+
+def test_target_kl_stops_the_epochs_early():
+    full, _ = one_update()
+    early, _ = one_update(target_kl=1e-5, lr_pi=1e-2)
+    assert full["epochs"] == 10 and 1 <= early["epochs"] < 10
+
+
+def test_max_grad_norm_bounds_every_step():
+    # Plain SGD moves θ by lr · g per step: with g clipped to 1e-3, 10 epochs of 2
+    # minibatches move the policy by at most 20 · 0.1 · 1e-3.
+    stats, moved = one_update(optimizer="sgd", lr_pi=0.1, max_grad_norm=1e-3)
+    assert stats["grad_pi"] > 1e-3                      # the norm before the clip
+    assert moved <= 20 * 0.1 * 1e-3 * (1 + 1e-5)
+    _, unclipped = one_update(optimizer="sgd", lr_pi=0.1)
+    assert unclipped > 10 * moved
+
+
+def test_the_diagnostics_of_an_update_are_what_they_say():
+    stats, _ = one_update()
+    assert stats["approx_kl"] >= 0 and 0 <= stats["clip_frac"] <= 1
+    assert stats["explained_variance"] <= 1 and stats["grad_pi"] > 0 and stats["grad_v"] > 0

@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 import torch
 
-from algos.sac import SAC, SACConfig, loss_pi, loss_q, loss_v, squashed_log_prob, train
-from tests.toy_env import PointToOrigin
+from algos.common import WALL_CLOCK
+from algos.sac import (SAC, SACConfig, loss_pi, loss_q, loss_v, policy_regularization,
+                       squashed_log_prob, train)
+from tests.toy_env import PointToOrigin, after_one_update
 
 SMALL = dict(hidden=(64, 64), tau=0.005, inv_alpha=20.0, eval_episodes=5)
 
@@ -49,13 +51,15 @@ A_NEW, LOGP_NEW = torch.tensor([[0.2], [0.4]]), torch.tensor([-1.0, 0.5])
 def test_v_loss_regresses_to_q_minus_alpha_log_pi_by_hand():
     # targets: Q(s, ã) − α log π = (1.2 + 0.1, 2.4 − 0.05) = (1.3, 2.35) with α = 0.1
     # V = 1 everywhere → ½ mean((1 − 1.3)², (1 − 2.35)²) = ½ (0.09 + 1.8225) / 2
-    l = loss_v(ConstV(1.0), [SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    l, v = loss_v(ConstV(1.0), [SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    assert v.tolist() == [1.0, 1.0]
     assert l.item() == pytest.approx(0.5 * (0.09 + 1.8225) / 2)
 
 
 def test_q_loss_regresses_to_the_soft_bellman_backup_by_hand():
     # backup = r + γ (1 − d) V'(s') = (1 + 0.9·3, 2) = (3.7, 2); Q(s, a) = (1.5, 1.5)
-    l = loss_q([SumQ()], ConstV(3.0), BATCH, gamma=0.9)
+    l, q = loss_q([SumQ()], ConstV(3.0), BATCH, gamma=0.9)
+    assert q.tolist() == [1.5, 1.5]
     assert l.item() == pytest.approx(0.5 * ((1.5 - 3.7) ** 2 + (1.5 - 2.0) ** 2) / 2)
 
 
@@ -107,7 +111,7 @@ def test_sac_learns_the_toy_task():
 
 def test_same_seed_gives_identical_losses_and_returns():
     cfg = SACConfig(total_steps=500, eval_every=250, update_after=100, **SMALL)
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "time"} for r in rows]
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in WALL_CLOCK} for r in rows]
     assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
 
 
@@ -119,3 +123,16 @@ def test_resume_restores_networks_buffer_and_step(tmp_path):
     assert [r["step"] for r in rows] == [450]
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     assert state["step"] == 450 and state["buffer"]["n"] == 450
+
+
+def test_policy_regularization_by_hand_and_only_when_asked():
+    mu, log_std = torch.tensor([1.0, 2.0]), torch.tensor([0.0, -2.0])
+    # ½ · 0.1 · (mean(0, 4) + mean(1, 4)) = 0.05 · (2 + 2.5)
+    assert policy_regularization(mu, log_std, 0.1).item() == pytest.approx(0.225)
+
+    def policy(reg):
+        return after_one_update(lambda: SAC(4, 2, SACConfig(hidden=(16, 16), policy_reg=reg)), "pi")
+
+    plain, stats = policy(0.0)
+    assert not torch.equal(plain, policy(1.0)[0])
+    assert stats["mu_abs"] >= 0 and stats["q_max"] >= stats["q_mean"]

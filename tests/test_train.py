@@ -1,4 +1,5 @@
 """train.py, run as a user runs it: in a subprocess, on small budgets."""
+import importlib.util
 import json
 import os
 import signal
@@ -10,10 +11,12 @@ from pathlib import Path
 import pytest
 import torch
 
+from algos import ddpg, ppo, sac
 from algos.common import KILL_AT_SAVE
 from train import main as train_main, parser, plan
 
 ROOT = Path(__file__).resolve().parents[1]
+ALGOS_LOGGED = {"ddpg": ddpg.LOGGED, "sac": sac.LOGGED, "ppo": ppo.LOGGED}   # the diagnostics
 # Short runs on the training ramp: a few steps, validation every 10 of them.
 TINY = {"ddpg": ["--set", "update_after=5"],
         "sac": ["--set", "update_after=5"],
@@ -43,6 +46,8 @@ def test_a_short_run_writes_every_file(tmp_path, algo):
     assert settings["git_commit"]
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0].startswith("step,eval_return") and len(lines) == 3      # header + 2 rows
+    assert set(ALGOS_LOGGED[algo]) | {"steps_per_s", "updates_per_s"} <= set(lines[0].split(","))
+    assert f"{algo}: " in result.stderr and " parameters" in result.stderr  # the count at start
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["algo"] == algo and state["step"] == 20
     assert (out / "learning_curve.png").stat().st_size > 1000
@@ -240,6 +245,7 @@ def finished_run(tmp_path_factory):
     (["--set", "lr_pi=1e-3"], "takes only --steps (a longer total) and --workers: remove --set"),
     (["--env", "Pendulum-v1"], "remove --env"),
     (["--seed", "3"], "remove --seed"),
+    (["--seed", "0"], "remove --seed"),
     (["--seeds", "1", "2"], "remove --seeds"),
     (["--sweep", "inv_alpha=1,2"], "remove --sweep"),
     (["--out", "elsewhere"], "remove --out"),
@@ -328,3 +334,16 @@ def test_resume_refuses_a_checkpoint_whose_tensors_do_not_fit(tmp_path):
     assert result.returncode == 2
     assert "cannot resume" in result.stderr and "does not fit this config's networks" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+def test_tensorboard_is_optional_and_gets_the_same_rows(tmp_path, capsys):
+    if importlib.util.find_spec("tensorboard") is None:
+        # Not installed (as in CI): one line naming the package, before anything is written.
+        code, err = refused(["--algo", "sac", "--tensorboard", "--out", tmp_path / "r"], capsys)
+        assert code == 2 and "pip install tensorboard" in err
+        assert not (tmp_path / "r").exists()
+    else:
+        result = tiny_run("sac", tmp_path / "r", steps=10)
+        assert result.returncode == 0
+        assert train("--resume", tmp_path / "r", "--steps", 20, "--tensorboard").returncode == 0
+        assert list((tmp_path / "r" / "tensorboard").glob("events.out.tfevents.*"))

@@ -7,6 +7,7 @@ A random policy scores about -80; a good one about -10.
 """
 import gymnasium as gym
 import numpy as np
+import torch
 
 
 class PointToOrigin(gym.Env):
@@ -34,3 +35,18 @@ class PointToOrigin(gym.Env):
 
     def _obs(self):
         return np.clip(np.concatenate([self.x, self.v]), -10, 10).astype(np.float32)
+
+
+def random_batch(obs_dim=4, act_dim=2, n=8):
+    """A replay batch of n random transitions of PointToOrigin's sizes, for one update."""
+    return {"o": torch.randn(n, obs_dim), "a": torch.rand(n, act_dim) * 2 - 1,
+            "r": torch.randn(n), "o2": torch.randn(n, obs_dim), "d": torch.zeros(n)}
+
+
+def after_one_update(make_agent, network):
+    """(agent.<network>'s parameters as one vector, the update's stats) after one update of
+    make_agent() on a random batch, from torch seed 0: two options compared alike."""
+    torch.manual_seed(0)
+    agent = make_agent()
+    stats = agent.update(random_batch())
+    return torch.cat([p.detach().ravel() for p in getattr(agent, network).parameters()]), stats
