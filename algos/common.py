@@ -161,9 +161,14 @@ def grad_norm(module: nn.Module, max_norm=0.0):
 
 
 def to_env_action(a, action_space):
-    """Map a in [-1, 1] to the env's Box [low, high] (dimensions and bounds from the space)."""
+    """Map a in [-1, 1] to the env's Box [low, high] (dimensions and bounds from the space).
+
+    a is clipped to [-1, 1] first: PPO's Gaussian sample is unbounded (DDPG's and SAC's
+    actions already lie inside, where the clip changes nothing).
+    """
     low, high = action_space.low, action_space.high
-    return (low + (np.asarray(a) + 1.0) * 0.5 * (high - low)).astype(action_space.dtype)
+    a = np.clip(a, -1.0, 1.0)
+    return (low + (a + 1.0) * 0.5 * (high - low)).astype(action_space.dtype)
 
 
 class Diverged(ArithmeticError):

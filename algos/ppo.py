@@ -267,12 +267,6 @@ class PPO:
             getattr(self, name).load_state_dict(state[name])
 
 
-def env_action(a, action_space):
-    """The Gaussian sample is unbounded: clip to [−1, 1] for the env, but store the sample
-    itself, whose log-probability the ratio of eq. (7) needs."""
-    return to_env_action(np.clip(a, -1.0, 1.0), action_space)
-
-
 # --- 6. Train --------------------------------------------------------------------------------------
 # Per validation row: each statistic's mean over the rollout updates since the last, or
 # its max where the mean hides the story.
@@ -296,7 +290,10 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
         rollout.end_episode()              # the partial episode cannot go on after a resume
     for _ in run.steps(agent.policy, LOGGED):                             # plumbing
         a, logp = agent.act(o)
-        o2, r, terminated, truncated, o_next = run.env_step(env_action(a, run.action_space))
+        # The Gaussian sample is unbounded: the env gets it clipped to [−1, 1]
+        # (to_env_action), the rollout the sample itself, whose log-probability the ratio
+        # of eq. (7) needs.
+        o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
         # o2 is the real last observation even when the episode ended: GAE bootstraps
         # from it at a truncation (see gae).
         rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)

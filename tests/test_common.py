@@ -35,6 +35,8 @@ def test_actions_in_minus_one_one_map_onto_the_env_box():
     space = gym.spaces.Box(np.array([-2.0, 0.0], np.float32), np.array([2.0, 10.0], np.float32))
     np.testing.assert_allclose(to_env_action(np.array([-1.0, 1.0]), space), [-2.0, 10.0])
     np.testing.assert_allclose(to_env_action(np.array([0.0, 0.0]), space), [0.0, 5.0])
+    # PPO's unbounded Gaussian sample: clipped to the box's edges, never beyond.
+    np.testing.assert_allclose(to_env_action(np.array([-3.0, 1.7]), space), [-2.0, 10.0])
 
 
 def test_replay_buffer_is_fifo_and_keeps_the_terminated_flag():
