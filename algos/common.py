@@ -1,5 +1,6 @@
-"""What the three algorithms truly share: networks, replay buffer, seeding, optimizers,
-validation, logging and checkpoints. Everything an algorithm *is* lives in its own file.
+"""What the three algorithms truly share: config checks, networks, replay buffer, seeding,
+optimizers, validation, logging, checkpoints, and the plumbing of a training run
+(TrainingRun). Everything an algorithm *is* lives in its own file.
 
 Nothing here knows about Laelaps: any gymnasium env with a Box action space works.
 """
@@ -524,7 +525,7 @@ class TrainingRun:
         run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)
         agent, buf = ...(run.obs_dim, run.act_dim, cfg), ...
         o = run.start(agent=agent, buffer=buf)       # what a checkpoint holds
-        for _ in run.steps(agent.policy, logged=("loss_q", ...)):
+        for _ in run.steps(agent.policy, logged={"loss_q": "mean", ...}):
             a = agent.act(o)
             o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, ...))
             buf.store(o, a, r, o2, terminated)
