@@ -29,7 +29,8 @@ import envs
 import plots
 import run_folder
 from algos import ALGOS
-from algos.common import CHECKPOINT, config_from_dict, load_checkpoint, load_states, to_env_action
+from algos.common import (CHECKPOINT, config_from_dict, episode, load_checkpoint, load_states,
+                          to_env_action)
 from envs.baselines import yaw_feedback
 from run_folder import UsageError, read_settings
 
@@ -93,16 +94,17 @@ def is_laelaps(env_id):
 
 
 def rollout(env, policy, seed, frames=None):
-    """One episode; returns its summary and, for Laelaps, the sampled trajectory."""
-    o, info = env.reset(seed=seed)
-    ret, steps, done, samples = 0.0, 0, False, defaultdict(list)
-    while not done:
-        o, r, terminated, truncated, info = env.step(policy(o))
-        ret, steps, done = ret + r, steps + 1, terminated or truncated
+    """One episode (common.episode); returns its summary and, for Laelaps, the sampled
+    trajectory. With `frames`, a list, each step's rendered frame is appended to it."""
+    samples = defaultdict(list)
+
+    def each_step(info):
         for key, value in info.get("samples", {}).items():
             samples[key].append(value)
         if frames is not None:
             frames.append(env.render())
+
+    ret, steps, info, truncated = episode(env, policy, seed, each_step)
     summary = {"return": ret, "steps": steps,
                "distance": info.get("distance", float("nan")),
                "reached_goal": info.get("reached_goal", False),

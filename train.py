@@ -443,7 +443,10 @@ def main(argv=None):
         print(f"error: {err}", file=sys.stderr)
         return 2
     if len(jobs) == 1:
-        return run(*jobs[0], interactive=sys.stderr.isatty(), tensorboard=args.tensorboard)
+        # The live line only on a terminal: with either stream sent to a file (a log,
+        # nohup, a cluster job), one plain line per validation.
+        interactive = sys.stderr.isatty() and sys.stdout.isatty()
+        return run(*jobs[0], interactive=interactive, tensorboard=args.tensorboard)
     return run_many(jobs, args.workers, args.tensorboard)
 
 

@@ -278,21 +278,26 @@ def make_optimizer(name, params, lr, weight_decay=0.0, final_lr=0.1):
 
 
 # --- Validation ---------------------------------------------------------------------------------
+def episode(env, act, seed, each_step=None):
+    """One episode of `act` (obs -> env action) from env.reset(seed=seed), called as
+    each_step(info) after every step. Returns (return, length, the last info, truncated)."""
+    o, info = env.reset(seed=seed)
+    ret, length, done, truncated = 0.0, 0, False, False
+    while not done:
+        o, r, terminated, truncated, info = env.step(act(o))
+        ret, length, done = ret + r, length + 1, terminated or truncated
+        if each_step is not None:
+            each_step(info)
+    return ret, length, info, truncated
+
+
 def validate(env, act, episodes, seed):
     """Mean return and length of `episodes` deterministic episodes; episode k uses seed + k.
 
     The same seeds at every validation, so that two validations differ by the policy only.
     """
-    returns, lengths = [], []
-    for k in range(episodes):
-        o, _ = env.reset(seed=seed + k)
-        ret, length, done = 0.0, 0, False
-        while not done:
-            o, r, terminated, truncated, _ = env.step(act(o))
-            ret, length, done = ret + r, length + 1, terminated or truncated
-        returns.append(ret)
-        lengths.append(length)
-    return float(np.mean(returns)), float(np.mean(lengths))
+    results = [episode(env, act, seed + k)[:2] for k in range(episodes)]
+    return float(np.mean([r for r, _ in results])), float(np.mean([n for _, n in results]))
 
 
 # --- Logging -----------------------------------------------------------------------------------
@@ -561,7 +566,8 @@ class TrainingRun:
             state = load_checkpoint(Path(self.run_dir) / CHECKPOINT, self.algo)
             load_states(state, parts)
             restore_rngs(state["rngs"], self.rng)
-            self.step, self.episodes, self.elapsed = state["step"], state["episodes"], state["elapsed"]
+            self.step, self.episodes = state["step"], state["episodes"]
+            self.elapsed = state["elapsed"]
             self.log.resume_at(self.step)        # rows after the checkpoint are written again
         self.t0 = time.time()
         self.last_row_time, self.last_row_step = self.t0, self.step
@@ -593,8 +599,9 @@ class TrainingRun:
         """Yield once per env step until cfg.total_steps. After each step's body: every
         eval_every steps (and at the last) validate `policy` (obs -> action in [-1, 1]),
         write the row and a checkpoint; call progress; and on a first Ctrl-C or SIGTERM
-        save a checkpoint and stop. `logged` maps each statistic of record() to how the
-        updates since the last row are summed up in it: "mean", "min" or "max"."""
+        save a checkpoint and stop. `logged` maps each column to how the updates since
+        the last row are summed up in it: "mean", "min" or "max" of the statistic of
+        record() of that name, or (statistic, "mean" | "min" | "max")."""
         cfg = self.cfg
         with DeferredInterrupt() as stop:
             while self.step < cfg.total_steps:
@@ -618,12 +625,22 @@ class TrainingRun:
         eval_return, eval_length = validate(
             self.test_env, lambda o: to_env_action(policy(o), self.action_space),
             self.cfg.eval_episodes, VALIDATION_SEED)
+        returns = self.train_returns
         return {"step": self.step, "eval_return": eval_return, "eval_length": eval_length,
-                "train_return": mean_or_nan(self.train_returns), "episodes": self.episodes,
-                **{k: REDUCERS[how]([s[k] for s in self.stats]) for k, how in logged.items()},
+                "train_return": mean_or_nan(returns), "train_return_min": REDUCERS["min"](returns),
+                "train_return_max": REDUCERS["max"](returns), "episodes": self.episodes,
+                **self._summary(logged),
                 # Since the last row, before this validation: training's own pace.
                 "steps_per_s": steps / seconds, "updates_per_s": len(self.stats) / seconds,
                 "time": self.elapsed + time.time() - self.t0}
+
+    def _summary(self, logged):
+        """The updates' statistics since the last row, summed up as `logged` says."""
+        row = {}
+        for column, how in logged.items():
+            stat, how = (column, how) if isinstance(how, str) else how
+            row[column] = REDUCERS[how]([s[stat] for s in self.stats])
+        return row
 
     def checkpoint(self):
         if self.run_dir is None:

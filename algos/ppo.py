@@ -237,7 +237,6 @@ class PPO:
                 "kl": (log_ratio.exp() - 1 - log_ratio).mean().item(),
                 "clip_frac": ((log_ratio.exp() - 1).abs() > cfg.clip_eps).float().mean().item(),
                 "std": self.pi.log_std.exp().mean().item(), "approx_kl": kl_after,
-                "approx_kl_max": kl_after,
                 "explained_variance": explained_variance(v_old, ret.cpu().numpy()),
                 "epochs": epochs_run, "grad_pi": float(np.mean([n[0] for n in norms])),
                 "grad_v": float(np.mean([n[1] for n in norms]))}
@@ -271,8 +270,8 @@ class PPO:
 # Per validation row: each statistic's mean over the rollout updates since the last, or
 # its max where the mean hides the story.
 LOGGED = {"loss_pi": "mean", "loss_v": "mean", "kl": "mean", "clip_frac": "mean", "std": "mean",
-          "approx_kl": "mean", "approx_kl_max": "max", "explained_variance": "mean",
-          "epochs": "mean", "grad_pi": "mean", "grad_v": "mean"}
+          "approx_kl": "mean", "approx_kl_max": ("approx_kl", "max"),
+          "explained_variance": "mean", "epochs": "mean", "grad_pi": "mean", "grad_v": "mean"}
 
 
 def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):

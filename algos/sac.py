@@ -259,11 +259,12 @@ class SAC:
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
-# Per validation row, over the updates since the last: each statistic's mean, or its max
-# where the mean hides the story.
+# Per validation row, over the updates since the last: each statistic's mean, and its
+# min or max where the mean hides the story.
 LOGGED = {"loss_q": "mean", "loss_v": "mean", "loss_pi": "mean", "entropy": "mean",
-          "mu_abs": "mean", "log_std": "mean", "q_mean": "mean", "q_max": "max",
-          "v_mean": "mean", "grad_q": "mean", "grad_v": "mean", "grad_pi": "mean"}
+          "entropy_min": ("entropy", "min"), "mu_abs": "mean", "log_std": "mean",
+          "q_mean": "mean", "q_max": "max", "v_mean": "mean", "grad_q": "mean", "grad_v": "mean",
+          "grad_pi": "mean"}
 
 
 def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
