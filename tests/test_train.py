@@ -46,7 +46,8 @@ def test_a_short_run_writes_every_file(tmp_path, algo):
     assert settings["git_commit"]
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0].startswith("step,eval_return") and len(lines) == 3      # header + 2 rows
-    assert set(ALGOS_LOGGED[algo]) | {"steps_per_s", "updates_per_s"} <= set(lines[0].split(","))
+    every_algo = {"train_return_min", "train_return_max", "steps_per_s", "updates_per_s"}
+    assert set(ALGOS_LOGGED[algo]) | every_algo <= set(lines[0].split(","))
     assert f"{algo}: " in result.stderr and " parameters" in result.stderr  # the count at start
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["algo"] == algo and state["step"] == 20
