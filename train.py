@@ -114,11 +114,13 @@ class Progress:
     per validation. With a TensorBoard writer, each validation row goes there too.
     """
 
-    def __init__(self, name, start_step, total, interactive, writer=None):
+    def __init__(self, name, total, interactive, writer=None):
         self.name, self.total, self.interactive, self.writer = name, total, interactive, writer
-        self.start_step, self.t0, self.last_draw, self.latest = start_step, time.time(), 0.0, None
+        self.start_step, self.t0, self.last_draw, self.latest = None, time.time(), 0.0, None
 
     def __call__(self, step, row):
+        if self.start_step is None:             # the first call comes after the first step
+            self.start_step = step - 1
         if row is not None:
             self.latest = row
             if self.writer is not None:         # the same row; progress.csv stays the record
@@ -164,13 +166,11 @@ def run(algo, env_id, cfg, run_dir, resume, interactive, tensorboard=False):
 
 
 def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboard):
-    start_step = load_checkpoint(run_dir / CHECKPOINT, algo)["step"] if resume else 0
     writer = None
     if tensorboard:
         from torch.utils.tensorboard import SummaryWriter   # optional: checked by plan()
         writer = SummaryWriter(log_dir=str(run_dir / "tensorboard"))
-    progress = Progress(f"{algo} {env_id} s{cfg.seed}", start_step, cfg.total_steps, interactive,
-                        writer)
+    progress = Progress(f"{algo} {env_id} s{cfg.seed}", cfg.total_steps, interactive, writer)
     t0 = time.time()
     try:
         train_fn(lambda: gym.make(env_id), cfg, run_dir=run_dir, resume=resume, progress=progress)

@@ -439,6 +439,11 @@ def save_checkpoint(path, state: dict):
             os.remove(tmp)
 
 
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be loaded: unreadable, of another algorithm, or with
+    tensors that do not fit this config's agent."""
+
+
 def load_checkpoint(path, algo):
     """Load a checkpoint of `algo`; refuses pickled objects (weights_only) and other algorithms."""
     path = Path(path)
@@ -447,15 +452,12 @@ def load_checkpoint(path, algo):
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:             # truncated, corrupt, or holding arbitrary objects
-        raise ValueError(f"cannot load checkpoint {path}: {err}") from err
+        raise CheckpointError(f"cannot load checkpoint {path}: "
+                              + " ".join(str(err).split())[:300]) from err
     if not isinstance(state, dict) or state.get("algo") != algo:
         found = state.get("algo") if isinstance(state, dict) else type(state).__name__
-        raise ValueError(f"checkpoint {path} is from {found!r}, not {algo!r}")
+        raise CheckpointError(f"checkpoint {path} is from {found!r}, not {algo!r}")
     return state
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that cannot be loaded into this config's agent."""
 
 
 def load_states(state, targets):
