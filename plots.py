@@ -56,7 +56,8 @@ def mean_and_band(curves):
     shared = sorted(set.intersection(*(set(steps) for steps, _ in curves)))
     if not shared:
         raise ValueError("the runs share no validation step")
-    values = np.array([[dict(zip(steps, vals))[s] for s in shared] for steps, vals in curves])
+    by_step = [dict(zip(steps, vals)) for steps, vals in curves]
+    values = np.array([[run[s] for s in shared] for run in by_step])
     mean = values.mean(axis=0)
     if len(curves) < 2:
         return np.array(shared), mean, np.zeros_like(mean)

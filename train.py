@@ -35,7 +35,7 @@ import plots
 import run_folder
 from algos import ALGOS
 from algos.common import (CHECKPOINT, PROGRESS, STOP_SIGNALS, CheckpointError, Diverged,
-                          ProgressLog, config_fields, load_checkpoint, read_progress_csv)
+                          ProgressLog, config_fields, load_checkpoint)
 from run_folder import CONFIG, UsageError
 
 DEFAULT_ENV = "Laelaps-Ramp10-v0"
@@ -190,10 +190,10 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
     finally:
         if writer is not None:
             writer.close()
-        if (run_dir / PROGRESS).exists() and read_progress_csv(run_dir / PROGRESS)[1]:
+        rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
+        if rows:
             plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
                                   title=f"{algo} on {env_id}, seed {cfg.seed}")
-    rows = plots.read_progress(run_dir)
     best = max(rows, key=lambda r: r["eval_return"])
     if interactive:
         print(file=sys.stderr)
@@ -331,7 +331,7 @@ def resume_job(run_dir, algo, steps):
     run_folder.check_unlocked(run_dir)
     started = (run_dir / CHECKPOINT).exists()
     try:
-        rows = read_progress_csv(run_dir / PROGRESS)[1] if (run_dir / PROGRESS).exists() else []
+        rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
         state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"]) if started else {"step": 0}
         if started and not (isinstance(state.get("step"), int)
                             and same_run(dataclasses.asdict(settings["config"]), state.get("config"))):
