@@ -379,6 +379,16 @@ def env_for(args, default):
 
 
 FIGURES = ("summary", "fig4", "fig5a", "fig5b", "fig6")
+# Drawn beside Fig. 5a. The authors' own DDPG validation curve, one run on their Gazebo ramp
+# pitched 0.2 rad (11.5 degrees, not the paper's 10), read from results/upward_reward.svg of
+# mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
+# are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
+# (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
+FIG5A_REFERENCES = {
+    "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
+                   ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
+    "marks": {"paper: SAC at the top after 8K steps": 8000},
+}
 
 
 def check_args(args):
@@ -455,10 +465,11 @@ def main(argv=None):
             return 0
         if args.summary:
             summary(args.runs)
-        for path, groups in ((args.fig5a, group_by_algo), (args.fig4, group_by_setting)):
+        for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
+                                    (args.fig4, group_by_setting, {})):
             if path:
                 try:
-                    plots.learning_curves(groups(args.runs), path)
+                    plots.learning_curves(groups(args.runs), path, **extra)
                 except ValueError as err:       # the runs share no validation step
                     raise UsageError(f"{path}: {err}") from None
                 print(f"wrote {path}")

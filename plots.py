@@ -77,8 +77,12 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
     plt.close(fig)
 
 
-def learning_curves(groups, path, title="Validation return"):
-    """Fig. 5a: for each group (label -> list of run folders), mean and 95 % band vs steps."""
+def learning_curves(groups, path, title="Validation return", references=None, marks=None):
+    """Fig. 5a: for each group (label -> list of run folders), mean and 95 % band vs steps.
+
+    references: label -> (steps, returns), curves from elsewhere drawn as dotted points;
+    marks: label -> step, a vertical line each (a claim's "after N steps").
+    """
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, run_dirs in groups.items():
         runs = [read_progress(d) for d in run_dirs]
@@ -86,6 +90,10 @@ def learning_curves(groups, path, title="Validation return"):
                                             [row["eval_return"] for row in r]) for r in runs])
         line, = ax.plot(steps, mean, label=f"{label} ({len(runs)} run{'s' * (len(runs) > 1)})")
         ax.fill_between(steps, mean - band, mean + band, color=line.get_color(), alpha=0.2)
+    for label, (steps, returns) in (references or {}).items():
+        ax.plot(steps, returns, "k:o", markersize=3, label=label)
+    for label, step in (marks or {}).items():
+        ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
     _finish(fig, ax, "env steps", "validation return", title, path)
 
 

@@ -64,7 +64,8 @@ class SACConfig:
     final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
                             option=True)
     eval_every: int = param(500, "env steps between validations (paper 4.3)")
-    eval_episodes: int = param(2, "deterministic episodes per validation (authors' earlier code)")
+    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
+                                   "from one fixed start; docs/errata.md)")
     optimizer: str = param("adam", "adam, sgd or adabound")
     device: str = param("cpu", "torch device for the networks: cpu or cuda")
 

@@ -33,6 +33,7 @@ Reset: the authors' drop into the trot from toes at (0, -0.58), with the start's
 placement and trot phase drawn from self.np_random (docs/env.md: why each).
 """
 import math
+from numbers import Real
 
 import gymnasium as gym
 import numpy as np
@@ -127,8 +128,16 @@ class LaelapsEnv(gym.Env):
 
     # --- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
+        """The authors' drop into the trot, from a start drawn by self.np_random.
+
+        options={"start_yaw": ψ} sets the start heading to ψ rad instead of drawing it (the
+        placement and the trot's phase are still drawn, with the same draws as without it):
+        how the baselines depend on the heading error (benchmarks/bench_baselines.py).
+        """
         super().reset(seed=seed)
+        start_yaw = self._check_options(options)
         yaw = self.np_random.uniform(-INIT_YAW_NOISE, INIT_YAW_NOISE)
+        yaw = yaw if start_yaw is None else start_yaw
         x = self.np_random.uniform(-INIT_X_NOISE, INIT_X_NOISE)
         y = self.np_random.uniform(-INIT_Y_NOISE, INIT_Y_NOISE)
         self.gait_phase = self.np_random.uniform(0.0, self.gait.T_traj)   # s into the period
@@ -197,6 +206,19 @@ class LaelapsEnv(gym.Env):
         return p.isConnected(self.robot.client)
 
     # --- the pieces ---------------------------------------------------------------------------
+    @staticmethod
+    def _check_options(options):
+        """The start heading that reset's options ask for, or None."""
+        options = {} if options is None else dict(options)
+        start_yaw = options.pop("start_yaw", None)
+        if options:
+            raise ValueError(f"unknown reset option(s) {sorted(options)}; the only one is 'start_yaw'")
+        if start_yaw is not None and (isinstance(start_yaw, bool) or not isinstance(start_yaw, Real)
+                                      or not abs(start_yaw) < MAX_YAW):
+            raise ValueError(f"start_yaw must be a number of rad with abs below the yaw limit "
+                             f"{MAX_YAW}, got {start_yaw!r}")
+        return None if start_yaw is None else float(start_yaw)
+
     def _check_action(self, action):
         a = np.asarray(action, dtype=float)
         if a.shape != self.action_space.shape:

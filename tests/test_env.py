@@ -241,3 +241,23 @@ def test_unknown_scenario_and_reward_raise():
         LaelapsEnv("moon")
     with pytest.raises(ValueError, match="reward"):
         LaelapsEnv("flat", reward="fast")
+
+
+def test_reset_option_start_yaw_sets_the_heading_and_keeps_the_other_draws():
+    # bench_baselines sweeps the start heading: only the heading may change, the placement
+    # and the trot's phase must come from the same draws as without the option.
+    env = LaelapsEnv("ramp10")
+    env.reset(seed=4)
+    drawn_phase = env.gait_phase
+    obs, _ = env.reset(seed=4, options={"start_yaw": 0.08})
+    assert env.gait_phase == drawn_phase
+    assert abs(obs[2] - 0.08) < 0.005          # the 10 ms drop barely turns the trunk
+    env.close()
+
+
+@pytest.mark.parametrize("options, match", [({"start_yaw": 0.2}, "yaw limit"),
+                                            ({"start_yaw": "0.1"}, "start_yaw"),
+                                            ({"yaw": 0.1}, "unknown reset option")])
+def test_bad_reset_options_raise_naming_the_problem(flat, options, match):
+    with pytest.raises(ValueError, match=match):
+        flat.reset(seed=0, options=options)

@@ -32,3 +32,18 @@ def test_runs_are_averaged_at_the_steps_they_share_not_by_row_number():
 def test_runs_with_no_step_in_common_are_refused():
     with pytest.raises(ValueError, match="share no validation step"):
         mean_and_band([([10, 20], [1.0, 2.0]), ([15, 25], [1.0, 2.0])])
+
+
+def test_fig5a_draws_the_reference_curve_and_the_claim_beside_the_runs(tmp_path, monkeypatch):
+    import plots
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "progress.csv").write_text("step,eval_return\n500,1.0\n1000,2.0\n")
+    drawn = {}
+    monkeypatch.setattr(plots, "_finish", lambda fig, ax, *args: drawn.update(
+        {line.get_label(): line.get_xydata() for line in ax.get_lines()}))
+    plots.learning_curves({"sac": [run]}, tmp_path / "f.png",
+                          references={"authors": ((500, 1000), (0.2, 1.3))}, marks={"8K": 8000})
+    np.testing.assert_array_equal(drawn["sac (1 run)"], [[500, 1.0], [1000, 2.0]])
+    np.testing.assert_array_equal(drawn["authors"], [[500, 0.2], [1000, 1.3]])
+    assert set(drawn["8K"][:, 0]) == {8000}
