@@ -12,8 +12,8 @@ pybullet.stepSimulation (benchmarks/bench_floor.py).
 
 Then the prediction of the full Fig. 5a set (3 seeds each of DDPG and SAC at 20K steps
 and PPO at 25K, validation every 500 steps): the per-step costs times the steps, plus the
-validations (each counted at its measured cost and at its upper bound, two episodes of
-the 30-step time limit). On 1 worker the runs follow each other; on 2 workers the longest
+validations (each counted at its measured cost and at its upper bound, every one of its
+eval_episodes episodes running to the 30-step time limit). On 1 worker the runs follow each other; on 2 workers the longest
 runs go first to whichever worker is free, and every cost is multiplied by the slowdown
 measured with two processes training side by side (`--pair`; they share the memory and
 the caches of one machine).
@@ -113,7 +113,7 @@ def measure(algo, steps):
             "rest": rest / steps, "validation": timer.total["validation"] / n_val,
             "validation_steps": timer.count["validation_steps"] / n_val,
             "floor": timer.total["inside"] / (steps + timer.count["validation_steps"]),
-            "wall": wall}
+            "episodes": cfg.eval_episodes, "wall": wall}
 
 
 def _measure_in_child(args):
@@ -170,7 +170,7 @@ def main():
         runs = []
         for algo, c in costs.items():
             v = c["validation"] if validation is None else \
-                2 * EPISODE_LIMIT * (c["validation"] / max(c["validation_steps"], 1))
+                c["episodes"] * EPISODE_LIMIT * (c["validation"] / max(c["validation_steps"], 1))
             runs += [run_time(c, algo, v)] * SEEDS
         one, two = makespan(runs, 1), makespan(runs, 2) * slowdown
         print(f"  {label:33s} 1 worker {one / 60:5.1f} min   2 workers {two / 60:5.1f} min"
