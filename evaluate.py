@@ -254,6 +254,16 @@ def group_by_setting(run_dirs):
     return dict(groups)
 
 
+def run_stats(rows, top=3.0):
+    """(first step at or above `top` or None, best return, its step, last return, mean of
+    the last five, share of validations at or above `top`) of a run's progress rows."""
+    returns = np.array([r["eval_return"] for r in rows])
+    steps = np.array([int(r["step"]) for r in rows])
+    first = steps[returns >= top][0] if (returns >= top).any() else None
+    return (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean(),
+            (returns >= top).mean())
+
+
 def summary(run_dirs, top=3.0):
     """Per run and per algorithm: first step with a validation return of at least `top`
     (the goal of the training ramp gives about 3.2), best, last, mean of the last five
@@ -264,14 +274,9 @@ def summary(run_dirs, top=3.0):
     per_algo = defaultdict(list)
     for algo, dirs in group_by_algo(run_dirs).items():
         for run_dir in dirs:
-            rows = run_folder.read_progress(run_dir)
-            returns = np.array([r["eval_return"] for r in rows])
-            steps = np.array([int(r["step"]) for r in rows])
-            first = steps[returns >= top][0] if (returns >= top).any() else None
-            stats = (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean(),
-                     (returns >= top).mean())
+            stats = run_stats(run_folder.read_progress(run_dir), top)
             per_algo[algo].append(stats)
-            print(f"{Path(run_dir).name:{width}s} {str(first or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
+            print(f"{Path(run_dir).name:{width}s} {str(stats[0] or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
                   f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
     for algo, rows in per_algo.items():
         firsts = [r[0] for r in rows if r[0] is not None]
