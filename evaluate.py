@@ -389,10 +389,15 @@ FIGURES = ("summary", "fig4", "fig5a", "fig5b", "fig6")
 # mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
 # are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
 # (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
+# And the baselines on the validation episodes themselves (seeds 10000-10009), measured by
+# python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy feedback):
+# a curve above the neutral line reacts to what it observes (tests/test_evaluate.py).
 FIG5A_REFERENCES = {
     "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
                    ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
     "marks": {"paper: SAC at the top after 8K steps": 8000},
+    "levels": {"neutral action, same 10 episodes": 2.855,
+               "hand-made feedback, same 10 episodes": 3.187},
 }
 
 

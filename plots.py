@@ -71,19 +71,21 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize="small")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
 
 
-def learning_curves(groups, path, title="Validation return", references=None, marks=None):
+def learning_curves(groups, path, title="Validation return", references=None, marks=None,
+                    levels=None):
     """Fig. 5a: for each group (label -> list of run folders), mean and 95 % band vs steps.
 
     references: label -> (steps, returns), curves from elsewhere drawn as dotted points;
-    marks: label -> step, a vertical line each (a claim's "after N steps").
+    marks: label -> step, a vertical line each (a claim's "after N steps");
+    levels: label -> return, a horizontal line each (a baseline on the same episodes).
     """
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, run_dirs in groups.items():
         runs = [read_progress(d) for d in run_dirs]
         steps, mean, band = mean_and_band([([row["step"] for row in r],
@@ -94,6 +96,8 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
         ax.plot(steps, returns, "k:o", markersize=3, label=label)
     for label, step in (marks or {}).items():
         ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
+    for (label, value), style in zip((levels or {}).items(), ("-.", (0, (1, 3)), "--")):
+        ax.axhline(value, color="0.3", linestyle=style, linewidth=1, label=label)
     _finish(fig, ax, "env steps", "validation return", title, path)
 
 

@@ -99,6 +99,15 @@ def train_one(task):
     return run_dir
 
 
+def summary(run_dirs):
+    """The columns of evaluate.py's --summary, for runs that have only a progress.csv."""
+    print(f"{'run':24s}first >= 3.0   best  (step)    last  last-5 mean  share >= 3.0")
+    for run_dir in run_dirs:
+        first, best, at, last, last5, share = evaluate.run_stats(plots.read_progress(run_dir))
+        print(f"{Path(run_dir).name:24s} {str(first or '-'):>9s}  {best:6.3f} ({at:5d})  "
+              f"{last:6.3f}  {last5:11.3f}  {share:13.2f}")
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algo", nargs="+", choices=sorted(CONFIGS), default=["sac", "ddpg", "ppo"])
@@ -127,11 +136,7 @@ def main():
     with get_context("spawn").Pool(args.workers) as pool:
         run_dirs = pool.map(train_one, tasks, chunksize=1)
 
-    print(f"{'run':24s}first >= 3.0   best  (step)    last  last-5 mean  share >= 3.0")
-    for run_dir in run_dirs:
-        first, best, at, last, last5, share = evaluate.run_stats(plots.read_progress(run_dir))
-        print(f"{run_dir.name:24s} {str(first or '-'):>9s}  {best:6.3f} ({at:5d})  {last:6.3f}  "
-              f"{last5:11.3f}  {share:13.2f}")
+    summary(run_dirs)
     if args.ours is not None:
         ours = evaluate.group_by_algo(sorted(args.ours.iterdir()))
         groups = {f"ours: {algo}": dirs for algo, dirs in ours.items() if algo in args.algo}

@@ -64,6 +64,21 @@ def test_feedback_baseline_runs_on_the_training_ramp():
     assert "Laelaps-Ramp10-v0: 1 episode(s)" in result.stdout
 
 
+def test_fig5a_baseline_lines_are_what_the_baselines_score_on_the_validation_episodes():
+    # The two horizontal lines of Fig. 5a: every run validates on these 10 episodes, so a
+    # curve under the neutral line has not learnt to use what it observes.
+    import gymnasium as gym
+    from algos.common import VALIDATION_SEED, validate
+    from algos.sac import SACConfig
+    from envs.baselines import neutral, yaw_feedback
+    env = gym.make("Laelaps-Ramp10-v0")
+    levels = evaluate.FIG5A_REFERENCES["levels"]
+    for policy, label in ((neutral, "neutral action"), (yaw_feedback, "hand-made feedback")):
+        ret, _ = validate(env, policy, SACConfig().eval_episodes, VALIDATION_SEED)
+        assert levels[f"{label}, same 10 episodes"] == pytest.approx(ret, abs=5e-4), label
+    env.close()
+
+
 def test_writes_a_gif_headless(tmp_path):
     gif = tmp_path / "neutral.gif"
     result = run("evaluate.py", "--policy", "neutral", "--env", "Laelaps-Flat-v0", "--episodes", 1,

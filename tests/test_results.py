@@ -2,9 +2,10 @@
 
 The report quotes `python evaluate.py RUNS --summary` for each experiment; these tests
 recompute every quoted summary from docs/results/runs/, so a number in the report cannot
-drift away from the data that anyone can redraw the figures from. The same holds for the
-rerun of Fig. 5a on the faithful model (docs/results/faithful/), whose final policies are
-kept as policy files (docs/results/policies/): each one loads and rolls out.
+drift away from the data that anyone can redraw the figures from. The final policy of
+each Fig. 5a run is kept as a policy file (docs/results/policies/): each one loads and
+rolls out. The Stable-Baselines3 peer's runs (progress.csv only) are summarised the same
+way by benchmarks/peer_sb3.py.
 """
 import json
 import re
@@ -15,14 +16,23 @@ import pytest
 
 import evaluate
 import plots
+from benchmarks import peer_sb3
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
-EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 4}   # experiment -> its runs
+EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 2}   # experiment -> its runs
+POLICIES = RESULTS / "policies"
 
 
 def runs_of(experiment):
     return sorted((RESULTS / "runs" / experiment).iterdir())
+
+
+def quoted_summary(name):
+    # In results.md each summary is a fenced block right after "<!-- summary: NAME -->".
+    match = re.search(rf"<!-- summary: {name} -->\n```text\n(.*?)```", REPORT.read_text(), re.S)
+    assert match, f"no summary block for {name} in {REPORT.name}"
+    return match.group(1)
 
 
 @pytest.mark.parametrize("experiment, n_runs", EXPERIMENTS.items())
@@ -35,41 +45,27 @@ def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
         steps = [int(row["step"]) for row in plots.read_progress(run)]
         assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
                                    config["eval_every"])), run.name
+        assert config["eval_episodes"] == 10, run.name
         assert sum(p.stat().st_size for p in run.iterdir()) < 20_000
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_the_reports_summary_is_what_evaluate_prints_from_those_runs(experiment, capsys):
-    # In results.md each summary is a fenced block right after "<!-- summary: NAME -->".
-    match = re.search(rf"<!-- summary: {experiment} -->\n```text\n(.*?)```", REPORT.read_text(),
-                      re.S)
-    assert match, f"no summary block for {experiment} in {REPORT.name}"
     evaluate.summary(runs_of(experiment))
-    assert capsys.readouterr().out == match.group(1)
+    assert capsys.readouterr().out == quoted_summary(experiment)
 
 
-# --- The rerun on the faithful model (docs/results/faithful/) -------------------------------------
-FAITHFUL = RESULTS / "faithful"
-POLICIES = RESULTS / "policies"
-
-
-def test_the_faithful_models_fig5a_runs_are_kept_complete_and_summarised(capsys):
-    runs = sorted((FAITHFUL / "fig5a").iterdir())
-    assert len(runs) == 9
-    for run in runs:
-        assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
-        total = json.loads((run / "config.json").read_text())["config"]["total_steps"]
-        assert plots.read_progress(run)[-1]["step"] == total
-    match = re.search(r"<!-- summary: fig5a -->\n```text\n(.*?)```",
-                      (FAITHFUL / "README.md").read_text(), re.S)
-    assert match, "no summary block in faithful/README.md"
-    evaluate.summary(runs)
-    assert capsys.readouterr().out == match.group(1)
+def test_the_peers_summary_is_what_peer_sb3_prints_from_its_runs(capsys):
+    runs = runs_of("peer-sb3")
+    assert [run.name for run in runs] == ["sb3-ddpg-s0", "sb3-ppo-s0", "sb3-sac-s0"]
+    assert all([p.name for p in run.iterdir()] == ["progress.csv"] for run in runs)
+    peer_sb3.summary(runs)
+    assert capsys.readouterr().out == quoted_summary("peer-sb3")
 
 
 def test_there_is_one_kept_policy_per_fig5a_run():
     names = {f"{run.name.split('-')[0]}-s{run.name.rsplit('-s', 1)[1]}.pt"
-             for run in (FAITHFUL / "fig5a").iterdir()}
+             for run in runs_of("fig5a")}
     assert {p.name for p in POLICIES.glob("*.pt")} == names
 
 
