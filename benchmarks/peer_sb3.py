@@ -20,6 +20,9 @@ Optional dependency: pip install stable-baselines3 (2.9.2 was used; docs/results
 Usage, from the repository root:
     python -m benchmarks.peer_sb3 [--algo sac ddpg ppo] [--seeds 0] [--workers 2]
                                   [--out runs/peer-sb3] [--ours runs/fig5a] [--png peer.png]
+    python -m benchmarks.peer_sb3 --redraw --out docs/results/runs/peer-sb3 \
+                                  --ours docs/results/runs/fig5a --png peer-sb3.png
+With --redraw nothing is trained: the summary and the figure come from the runs in --out.
 """
 import argparse
 import csv
@@ -110,31 +113,40 @@ def summary(run_dirs):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--algo", nargs="+", choices=sorted(CONFIGS), default=["sac", "ddpg", "ppo"])
+    parser.add_argument("--algo", nargs="+", choices=sorted(CONFIGS),
+                        default=["sac", "ddpg", "ppo"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0])
     parser.add_argument("--workers", type=int, default=2, help="runs trained at once")
     parser.add_argument("--steps", type=int, help="env steps of every run (default: the paper's)")
     parser.add_argument("--out", type=Path, default=Path("runs/peer-sb3"))
     parser.add_argument("--ours", type=Path, help="a folder of our runs to draw beside the peer's")
     parser.add_argument("--png", type=Path, default=Path("peer-sb3.png"), help="with --ours")
+    parser.add_argument("--redraw", action="store_true",
+                        help="train nothing: summarise and draw the runs already in --out")
     args = parser.parse_args()
-    try:
-        import stable_baselines3  # noqa: F401
-    except ImportError:
-        parser.error("needs Stable-Baselines3: pip install stable-baselines3")
     if args.workers < 1 or (args.steps is not None and args.steps < 1):
         parser.error("--workers and --steps must be at least 1")
-    tasks = [(algo, seed, args.out / f"sb3-{algo}-s{seed}",
-              args.steps or CONFIGS[algo].total_steps) for algo in args.algo for seed in args.seeds]
-    taken = [str(run_dir) for _, _, run_dir, _ in tasks if run_dir.exists()]
-    if taken:
-        parser.error(f"{taken[0]} exists; runs are never overwritten: choose another --out")
     if args.ours is not None and not args.ours.is_dir():
         parser.error(f"--ours {args.ours}: no such folder")
-    for _, _, run_dir, _ in tasks:
-        run_dir.mkdir(parents=True)
-    with get_context("spawn").Pool(args.workers) as pool:
-        run_dirs = pool.map(train_one, tasks, chunksize=1)
+    tasks = [(algo, seed, args.out / f"sb3-{algo}-s{seed}",
+              args.steps or CONFIGS[algo].total_steps) for algo in args.algo for seed in args.seeds]
+    if args.redraw:
+        missing = [str(run_dir) for _, _, run_dir, _ in tasks if not run_dir.is_dir()]
+        if missing:
+            parser.error(f"--redraw: no run {missing[0]}")
+        run_dirs = [run_dir for _, _, run_dir, _ in tasks]
+    else:
+        try:
+            import stable_baselines3  # noqa: F401
+        except ImportError:
+            parser.error("needs Stable-Baselines3: pip install stable-baselines3")
+        taken = [str(run_dir) for _, _, run_dir, _ in tasks if run_dir.exists()]
+        if taken:
+            parser.error(f"{taken[0]} exists; runs are never overwritten: choose another --out")
+        for _, _, run_dir, _ in tasks:
+            run_dir.mkdir(parents=True)
+        with get_context("spawn").Pool(args.workers) as pool:
+            run_dirs = pool.map(train_one, tasks, chunksize=1)
 
     summary(run_dirs)
     if args.ours is not None:

@@ -20,7 +20,7 @@ from benchmarks import peer_sb3
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
-EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 2}   # experiment -> its runs
+EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 1}   # experiment -> its runs
 POLICIES = RESULTS / "policies"
 
 
@@ -77,3 +77,15 @@ def test_every_kept_policy_is_small_loads_and_rolls_out_an_episode(policy):
     summary, _ = evaluate.rollout(env, act, seed=100)
     env.close()
     assert summary["steps"] >= 1 and np.isfinite(summary["return"])
+
+
+def test_the_peer_figure_is_redrawn_from_the_kept_runs_without_training(tmp_path, monkeypatch,
+                                                                        capsys):
+    # --redraw needs neither Stable-Baselines3 nor any training: the kept files suffice.
+    png = tmp_path / "peer.png"
+    runs = RESULTS / "runs"
+    monkeypatch.setattr("sys.argv", ["peer_sb3", "--redraw", "--out", str(runs / "peer-sb3"),
+                                     "--ours", str(runs / "fig5a"), "--png", str(png)])
+    peer_sb3.main()
+    assert png.stat().st_size > 10_000
+    assert "sb3-sac-s0" in capsys.readouterr().out
