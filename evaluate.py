@@ -264,20 +264,30 @@ def run_stats(rows, top=3.0):
             (returns >= top).mean())
 
 
+def stats_header(width, top=3.0):
+    """The header line of --summary's per-run rows, the run names `width` wide."""
+    return f"{'run':{width}s}first >= {top}   best  (step)    last  last-5 mean  share >= {top}"
+
+
+def stats_row(name, stats, width):
+    """One run's line of --summary, from run_stats."""
+    return (f"{name:{width}s} {str(stats[0] or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
+            f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
+
+
 def summary(run_dirs, top=3.0):
     """Per run and per algorithm: first step with a validation return of at least `top`
     (the goal of the training ramp gives about 3.2), best, last, mean of the last five
     validations, and the share of all validations at or above `top` (how steadily the
     policy stays at the top)."""
     width = max(36, *(len(Path(run_dir).name) for run_dir in run_dirs))
-    print(f"{'run':{width}s}first >= {top}   best  (step)    last  last-5 mean  share >= {top}")
+    print(stats_header(width, top))
     per_algo = defaultdict(list)
     for algo, dirs in group_by_algo(run_dirs).items():
         for run_dir in dirs:
             stats = run_stats(run_folder.read_progress(run_dir), top)
             per_algo[algo].append(stats)
-            print(f"{Path(run_dir).name:{width}s} {str(stats[0] or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
-                  f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
+            print(stats_row(Path(run_dir).name, stats, width))
     for algo, rows in per_algo.items():
         firsts = [r[0] for r in rows if r[0] is not None]
         last, share = np.array([r[3] for r in rows]), np.array([r[5] for r in rows])

@@ -104,11 +104,10 @@ def train_one(task):
 
 def summary(run_dirs):
     """The columns of evaluate.py's --summary, for runs that have only a progress.csv."""
-    print(f"{'run':24s}first >= 3.0   best  (step)    last  last-5 mean  share >= 3.0")
+    print(evaluate.stats_header(24))
     for run_dir in run_dirs:
-        first, best, at, last, last5, share = evaluate.run_stats(plots.read_progress(run_dir))
-        print(f"{Path(run_dir).name:24s} {str(first or '-'):>9s}  {best:6.3f} ({at:5d})  "
-              f"{last:6.3f}  {last5:11.3f}  {share:13.2f}")
+        stats = evaluate.run_stats(plots.read_progress(run_dir))
+        print(evaluate.stats_row(Path(run_dir).name, stats, 24))
 
 
 def main():
