@@ -12,20 +12,23 @@ pybullet.stepSimulation (benchmarks/bench_floor.py).
 
 Then the prediction of the full Fig. 5a set (3 seeds each of DDPG and SAC at 20K steps
 and PPO at 25K, validation every 500 steps): the per-step costs times the steps, plus the
-validations (each counted at its measured cost and at its upper bound, every one of its
-eval_episodes episodes running to the 30-step time limit). On 1 worker the runs follow each other; on 2 workers the longest
+validations, each counted three ways: at its measured cost (an untrained policy falls
+early, so these are short), with episodes as long as in the kept Fig. 5a runs (their
+eval_length column, docs/results/runs/fig5a: the best estimate), and at its upper bound
+(every one of its eval_episodes episodes running to the 30-step time limit). On 1 worker the runs follow each other; on 2 workers the longest
 runs go first to whichever worker is free, and every cost is multiplied by the slowdown
 measured with two processes training side by side (`--pair`; they share the memory and
 the caches of one machine).
 
 Usage, from the repository root:
-    python -m benchmarks.bench_budget [--steps 600] [--pair]
+    python -m benchmarks.bench_budget [--steps 600] [--pair] [--runs docs/results/runs/fig5a]
 """
 import argparse
 import heapq
 import multiprocessing
 import os
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import pybullet
@@ -33,6 +36,7 @@ import torch
 
 import envs  # noqa: F401  (registers the ids)
 from algos import ALGOS, common
+from run_folder import read_progress
 
 ENV_ID = "Laelaps-Ramp10-v0"
 FIG5A = {"ddpg": 20_000, "sac": 20_000, "ppo": 25_000}      # steps per run, 3 seeds each
@@ -121,6 +125,17 @@ def _measure_in_child(args):
     return measure(*args)
 
 
+def kept_validation_steps(runs, algo):
+    """Mean env steps of all the validations of one kept Fig. 5a run of algo: the sum of
+    its progress.csv's eval_length (a mean per validation) times its episodes."""
+    folders = sorted(Path(runs).glob(f"{algo}-*"))
+    if not folders:
+        raise SystemExit(f"--runs {runs}: no {algo}-* run folder in it")
+    episodes = ALGOS[algo][0]().eval_episodes
+    return sum(sum(row["eval_length"] for row in read_progress(folder)) * episodes
+               for folder in folders) / len(folders)
+
+
 def run_time(cost, algo, validation):
     """Seconds of one Fig. 5a run of `algo` from per-step costs and a validation's cost."""
     steps = FIG5A[algo]
@@ -142,7 +157,10 @@ def main():
                         help="env steps of each measured run (PPO: rounded to whole rollouts)")
     parser.add_argument("--pair", action="store_true",
                         help="also measure two runs side by side, for the 2-worker prediction")
+    parser.add_argument("--runs", type=Path, default=Path("docs/results/runs/fig5a"),
+                        help="kept Fig. 5a runs whose validation episode lengths to count")
     args = parser.parse_args()
+    kept = {algo: kept_validation_steps(args.runs, algo) for algo in FIG5A}
     costs = {}
     print(f"per env step, one process, 1 torch thread, {args.steps} steps of each train():")
     print(f"{'algo':5s} {'sim':>8s} {'update':>8s} {'rest':>7s} {'total':>8s}  "
@@ -166,17 +184,25 @@ def main():
 
     print("\npredicted Fig. 5a set (3 seeds of DDPG 20K, SAC 20K, PPO 25K steps):")
     for label, validation in (("validations as measured", None),
+                              ("validations as in the kept runs", "kept"),
                               ("validations at their upper bound", "bound")):
-        runs = []
+        runs, per_algo = [], {}
         for algo, c in costs.items():
-            v = c["validation"] if validation is None else \
-                c["episodes"] * EPISODE_LIMIT * (c["validation"] / max(c["validation_steps"], 1))
-            runs += [run_time(c, algo, v)] * SEEDS
+            per_step = c["validation"] / max(c["validation_steps"], 1)
+            n_val = FIG5A[algo] // ALGOS[algo][0]().eval_every
+            v = {None: c["validation"], "kept": kept[algo] / n_val * per_step,
+                 "bound": c["episodes"] * EPISODE_LIMIT * per_step}[validation]
+            per_algo[algo] = run_time(c, algo, v)
+            runs += [per_algo[algo]] * SEEDS
         one, two = makespan(runs, 1), makespan(runs, 2) * slowdown
         print(f"  {label:33s} 1 worker {one / 60:5.1f} min   2 workers {two / 60:5.1f} min"
               + ("" if args.pair else " (no --pair: slowdown 1 assumed)"))
-    per_algo = {algo: run_time(c, algo, c["validation"]) for algo, c in costs.items()}
-    print("  one run: " + ", ".join(f"{a} {t / 60:.1f} min" for a, t in per_algo.items()))
+        if validation == "kept":
+            one_run = per_algo
+    print("  one run, validations as in the kept runs: "
+          + ", ".join(f"{a} {t / 60:.1f} min" for a, t in one_run.items()))
+    print("  validation env steps of one kept run: "
+          + ", ".join(f"{a} {kept[a]:.0f}" for a in FIG5A))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,11 @@ readable twin (one tick() per row, the numpy control()), interleaved in rounds s
 the machine's noise hits both alike:
   - the wall time of one env.step (1 s simulated, 400 ticks) and the part of it spent
     inside stepSimulation, and their ratio (the target: at most 1.35);
-  - the wall time of env.reset.
+  - the wall time of env.reset;
+  - for the fast loop, where a tick's time goes: each PyBullet call of the loop and the
+    env's termination check timed alone (in rounds of their own, since every timer adds
+    its own two clock reads), and the rest, which is the controller's arithmetic, the
+    loop itself and the once-per-step work (planner, observation, reward).
 The timer around stepSimulation adds two perf_counter calls a tick; they count on the
 controller's side of the ratio.
 
@@ -20,14 +24,26 @@ import pybullet
 
 from envs.laelaps_env import LaelapsEnv
 
-INSIDE = [0.0]
-_step_simulation = pybullet.stepSimulation
+TIMED_CALLS = ("stepSimulation", "getJointStates", "setJointMotorControlArray")
+ORIGINALS = {name: getattr(pybullet, name) for name in TIMED_CALLS}
+SPENT = {name: 0.0 for name in (*TIMED_CALLS, "termination check")}
 
 
-def timed_step_simulation(*args, **kwargs):
-    start = time.perf_counter()
-    _step_simulation(*args, **kwargs)
-    INSIDE[0] += time.perf_counter() - start
+def timed(name, function):
+    """function, with the time spent inside it added to SPENT[name]."""
+    def call(*args, **kwargs):
+        start = time.perf_counter()
+        result = function(*args, **kwargs)
+        SPENT[name] += time.perf_counter() - start
+        return result
+    return call
+
+
+def time_only(names):
+    """Timers on stepSimulation and the PyBullet calls in names, the plain calls elsewhere."""
+    for name in TIMED_CALLS:
+        timer = name == "stepSimulation" or name in names
+        setattr(pybullet, name, timed(name, ORIGINALS[name]) if timer else ORIGINALS[name])
 
 
 def readable_env():
@@ -36,25 +52,35 @@ def readable_env():
     return env
 
 
+def timed_termination(env):
+    """env, with the time of its termination checks added to SPENT."""
+    env._check_termination = timed("termination check", env._check_termination)
+    return env
+
+
 def measure(env, steps, seed):
-    """Mean wall time of env.step and the part inside stepSimulation, and of env.reset."""
+    """Wall time of `steps` env.steps, the time in each timer and the ticks run during them
+    (resets left out); the mean wall time of env.reset."""
     rng = np.random.default_rng(seed)
-    wall = inside = resets = 0.0
-    n_resets, start = 1, time.perf_counter()
+    wall = resets = 0.0
+    spent, ticks = dict.fromkeys(SPENT, 0.0), 0
+    start = time.perf_counter()
     env.reset(seed=seed)
-    resets += time.perf_counter() - start
+    resets, n_resets = time.perf_counter() - start, 1
     for k in range(steps):
         action = rng.uniform(-1, 1, 8).astype(np.float32)
-        INSIDE[0], start = 0.0, time.perf_counter()
+        before, t_before, start = dict(SPENT), env.robot.t, time.perf_counter()
         _, _, terminated, truncated, _ = env.step(action)
         wall += time.perf_counter() - start
-        inside += INSIDE[0]
+        ticks += round((env.robot.t - t_before) / env.robot.physics_dt)
+        for name in SPENT:
+            spent[name] += SPENT[name] - before[name]
         if terminated or truncated:
             start = time.perf_counter()
             env.reset(seed=seed + k + 1)
             resets += time.perf_counter() - start
             n_resets += 1
-    return wall / steps, inside / steps, resets / n_resets
+    return wall, spent, ticks, resets / n_resets
 
 
 def main():
@@ -64,20 +90,37 @@ def main():
     args = parser.parse_args()
     if args.rounds < 1 or args.steps < 1:
         parser.error("--rounds and --steps must be at least 1")
-    pybullet.stepSimulation = timed_step_simulation
     envs = {"fast (Laelaps.run)": LaelapsEnv("ramp10"), "readable (tick + control)": readable_env()}
+    breakdown_env = timed_termination(LaelapsEnv("ramp10"))
     results = {name: [] for name in envs}
+    parts = {name: [] for name in list(SPENT)[1:]}
     for r in range(args.rounds):
+        time_only(())
         for name, env in envs.items():
-            results[name].append(measure(env, args.steps, seed=1000 * r))
+            wall, spent, ticks, reset = measure(env, args.steps, seed=1000 * r)
+            results[name].append((wall / args.steps, spent["stepSimulation"] / args.steps, reset,
+                                  (wall - spent["stepSimulation"]) / ticks, ticks / args.steps))
+        for name in parts:                          # one timer at a time, the same episodes
+            time_only((name,))
+            _, spent, ticks, _ = measure(breakdown_env, args.steps, seed=1000 * r)
+            parts[name].append(spent[name] / ticks)
+    time_only(())
     print(f"training ramp, random actions, {args.rounds} rounds x {args.steps} steps each; medians")
     print("loop                        step [ms]  inside stepSimulation [ms]  step / inside"
           "  reset [ms]")
     for name, rows in results.items():
-        wall, inside, reset = np.median(np.array(rows), axis=0)
+        wall, inside, reset, _, _ = np.median(np.array(rows), axis=0)
         print(f"{name:26s}  {wall * 1e3:9.2f}  {inside * 1e3:26.2f}  {wall / inside:13.2f}"
               f"  {reset * 1e3:10.2f}")
-    for env in envs.values():
+    fast = np.median(np.array(results["fast (Laelaps.run)"]), axis=0)
+    outside, ticks = fast[3], fast[4]
+    print(f"\nthe fast loop's time outside stepSimulation, per tick ({ticks:.0f} ticks a step):")
+    for name, values in parts.items():
+        print(f"  {name:26s} {np.median(values) * 1e6:6.2f} us")
+    rest = outside - sum(np.median(values) for values in parts.values())
+    print(f"  {'the rest':26s} {rest * 1e6:6.2f} us  (controller arithmetic, loop, per-step work)")
+    print(f"  {'all':26s} {outside * 1e6:6.2f} us, against {fast[1] / ticks * 1e6:.2f} us inside")
+    for env in (*envs.values(), breakdown_env):
         env.close()
 
 

@@ -239,32 +239,51 @@ class LaelapsEnv(gym.Env):
             max(1, int(round(self.sample_every / robot.physics_dt)))
         chunk = check if sample is None else math.gcd(check, sample)
         samples = None if sample is None else {"t": [], "rpy": [], "com": [], "motor_torques": []}
-        ticks, com, reason = 0, None, None
+        ticks, reason = 0, None
 
         def stop():
             """Called by robot.run every `chunk` ticks and after the last: True ends the step."""
-            nonlocal ticks, com, reason
+            nonlocal ticks, reason
             ticks += chunk
-            com = robot.com()
             if samples is not None and ticks % sample == 0:
                 samples["t"].append(robot.t)
                 samples["rpy"].append(robot.rpy())
-                samples["com"].append(com)
+                samples["com"].append(robot.com())
                 samples["motor_torques"].append(robot.motor_torques.copy())
             if ticks % check == 0 or ticks >= len(targets):
-                reason = self._termination_reason(com)
+                reason = self._check_termination()
             return reason is not None
 
         robot.run(targets, chunk, stop)
         if samples is not None:
             samples = {key: np.array(value) for key, value in samples.items()}
-        return com, self._observation(), reason, samples
+        return robot.com(), self._observation(), reason, samples
 
     def _observation(self):
         return np.concatenate([self.robot.rpy(), self.robot.angular_velocity()]).astype(np.float32)
 
-    def _termination_reason(self, com):
-        roll, pitch, yaw = self.robot.rpy()
+    def _check_termination(self):
+        """_termination_reason now, with the whole-robot CoM only where it could matter.
+
+        The CoM's getLinkStates costs more than the rest of the check. The CoM lies within
+        robot.com_reach (0.04 m) of the trunk's, so while the trunk's is finite and farther
+        than that from the goal and from the lateral limit, and roll, pitch and yaw are
+        within their limits (the pitch limit on flat ground, the lowest), no condition can be
+        met. Only otherwise is the CoM computed, and the rule decides on it.
+        """
+        robot = self.robot
+        trunk, rpy = robot.trunk_com_rpy()
+        reach = robot.com_reach
+        if (-math.inf < trunk[0] + reach - self.com_start[0] < self.goal_distance
+                and abs(trunk[1]) + reach <= MAX_LATERAL and abs(trunk[2]) < math.inf
+                and abs(rpy[0]) <= MAX_ROLL and abs(rpy[1]) <= MAX_PITCH_OVER_SLOPE
+                and abs(rpy[2]) <= MAX_YAW):
+            return None
+        return self._termination_reason(robot.com(), rpy)
+
+    def _termination_reason(self, com, rpy):
+        """Why the episode ends with the whole robot's CoM at com and the trunk at rpy, or None."""
+        roll, pitch, yaw = rpy
         x, y = float(com[0]), float(com[1])
         if not all(map(math.isfinite, (x, y, float(com[2]), roll, pitch, yaw))):
             return "physics"

@@ -33,7 +33,7 @@ import pybullet as p
 from robot import params as P
 from robot.kinematics import joint_to_motor_angles, leg_ik, motor_to_joint_angles
 from robot.motor import MAX_SPEED, SPEED_TAPER, MotorPID
-from robot.urdf import FOOT_RADIUS, URDF_PATH
+from robot.urdf import FEMUR_LINK_MASS, FOOT_LINK_MASS, FOOT_RADIUS, URDF_PATH
 
 JOINT_KINDS = ("hip", "knee", "spring")
 MOTOR_NAMES = tuple(f"{leg}_{kind}" for leg in P.LEG_NAMES for kind in ("hip", "knee"))
@@ -67,6 +67,24 @@ SPRING_C_ROWS = np.tile([0.0, 0.0, P.SPRING_DAMPING], 4)
 # (benchmarks/bench_robot.py, docs/performance.md).
 DEFAULT_PHYSICS_DT = 0.0025
 SOLVER_ITERATIONS = 20
+
+
+def com_reach(total_mass):
+    """How far the whole robot's CoM can be from the trunk's, m (about 0.04).
+
+    CoM − trunk CoM = Σ_legs m_leg (hip − trunk CoM) / M + Σ_links m_i (p_i − its hip) / M.
+    The first sum is 0 when the trunk's CoM lies midway between four equal legs' hips (the
+    facts file; its size is kept here all the same). In the second, each link's CoM is at
+    most its chain's length from the hip: the femur's at FEMUR_COM, the tibia's within
+    L1 + |TIBIA_COM|, the foot's within L1 + L2 + SPRING_TRAVEL (any spring position, with
+    room for Bullet's soft joint limit). The env uses it to skip the CoM where the trunk's
+    decides its checks alike.
+    """
+    hips = HIP_POSITIONS - np.array([P.TRUNK_COM_X, 0.0])
+    legs = np.linalg.norm(P.LEG_MASS * hips.sum(axis=0))
+    links = (FEMUR_LINK_MASS * P.FEMUR_COM + P.TIBIA_MASS * (P.L1 + np.hypot(*P.TIBIA_COM))
+             + FOOT_LINK_MASS * (P.L1 + P.L2 + P.SPRING_TRAVEL))
+    return float(legs + 4 * links) / total_mass
 
 
 def add_flat_ground(client, friction=P.FRICTION):
@@ -122,6 +140,7 @@ class Laelaps:
                                 for link in range(-1, len(names))])
         self._links = list(range(len(names)))                  # every link but the base
         self._link_masses, self._total_mass = self.masses.tolist(), float(self.masses.sum())
+        self.com_reach = com_reach(self._total_mass)
         p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL,
                                     forces=[0.0] * len(self.joints), physicsClientId=c)
         for link in range(-1, len(names)):
@@ -225,49 +244,65 @@ class Laelaps:
         w_max = MAX_SPEED.tolist()
         w_taper = [SPEED_TAPER * w for w in w_max]       # the taper's width, per motor
         tau_max, k, damping = P.MAX_TORQUE, P.SPRING_K, P.SPRING_DAMPING
-        forces, tau = [0.0] * 12, [0.0] * 8
+        tau = [0.0] * 8
         get_states, set_torques, step = p.getJointStates, p.setJointMotorControlArray, \
             p.stepSimulation
-        n, last = 0, len(rows)
-        for row in rows.tolist():
-            states = get_states(body, joints, physicsClientId=c)
-            for leg in range(4):
-                hip, knee, spring = states[3 * leg], states[3 * leg + 1], states[3 * leg + 2]
+        torque_control, tick_dt, t_sim = p.TORQUE_CONTROL, self.physics_dt, self.t
+        rows, n, stopped = rows.tolist(), 0, False
+        every = every if until is not None else len(rows)
+        while n < len(rows) and not stopped:
+            for row in rows[n:n + every]:                 # the ticks up to the next until()
+                # Joint j = 3 leg + (0 hip, 1 knee, 2 spring): position q_j, rate dq_j.
+                ((q0, dq0, _, _), (q1, dq1, _, _), (q2, dq2, _, _),
+                 (q3, dq3, _, _), (q4, dq4, _, _), (q5, dq5, _, _),
+                 (q6, dq6, _, _), (q7, dq7, _, _), (q8, dq8, _, _),
+                 (q9, dq9, _, _), (q10, dq10, _, _), (q11, dq11, _, _)) = \
+                    get_states(body, joints, physicsClientId=c)
                 # Parallelogram: θ_hip = q_hip, θ_knee = q_hip + q_knee, and so the rates.
-                for m, theta, omega in ((2 * leg, hip[0], hip[1]),
-                                        (2 * leg + 1, hip[0] + knee[0], hip[1] + knee[1])):
+                thetas = (q0, q0 + q1, q3, q3 + q4, q6, q6 + q7, q9, q9 + q10)
+                omegas = (dq0, dq0 + dq1, dq3, dq3 + dq4, dq6, dq6 + dq7, dq9, dq9 + dq10)
+                for m in range(8):
+                    omega = omegas[m]
                     # PID: e, the clamped integral, P e + I ∫e − D ω.
-                    e = row[m] - theta
+                    e = row[m] - thetas[m]
                     i_e = integral[m] + e * dt
-                    i_e = -i_max if -i_max > i_e else i_e
-                    i_e = i_max if i_max < i_e else i_e
+                    if i_e < -i_max:
+                        i_e = -i_max
+                    elif i_e > i_max:
+                        i_e = i_max
                     integral[m] = i_e
                     t = kp * e + ki * i_e - kd * omega
                     # Saturation, and the taper of torque in the direction of motion.
-                    speed = omega if omega >= 0.0 else -omega     # abs(), without the call
-                    headroom = (w_max[m] - speed) / w_taper[m]
-                    headroom = 0.0 if 0.0 > headroom else headroom
-                    headroom = 1.0 if 1.0 < headroom else headroom
-                    capped = tau_max * headroom
-                    upper = capped if omega > 0.0 else tau_max
-                    lower = -capped if omega < 0.0 else -tau_max
-                    t = lower if lower > t else t
-                    tau[m] = upper if upper < t else t
-                # τ_joints = Jᵀ τ_motors, and the leg spring F = −k s − c ṡ.
-                forces[3 * leg] = tau[2 * leg] + tau[2 * leg + 1]
-                forces[3 * leg + 1] = tau[2 * leg + 1]
-                forces[3 * leg + 2] = -k * spring[0] - damping * spring[1]
-            set_torques(body, joints, p.TORQUE_CONTROL, forces=forces, physicsClientId=c)
-            step(physicsClientId=c)
-            self.t += self.physics_dt
-            n += 1
-            if until is not None and (n % every == 0 or n == last):
-                self.motor_torques = np.array(tau)         # what until() may look at
-                if until():
-                    break
+                    speed = omega if omega >= 0.0 else -omega    # abs(), without the call
+                    if w_max[m] - speed >= w_taper[m]:
+                        # Below the taper the headroom is exactly 1: the cap is ±τ_max.
+                        t = tau_max if t > tau_max else (-tau_max if t < -tau_max else t)
+                    else:
+                        headroom = (w_max[m] - speed) / w_taper[m]
+                        headroom = 0.0 if 0.0 > headroom else headroom
+                        headroom = 1.0 if 1.0 < headroom else headroom
+                        capped = tau_max * headroom
+                        upper = capped if omega > 0.0 else tau_max
+                        lower = -capped if omega < 0.0 else -tau_max
+                        t = lower if lower > t else t
+                        t = upper if upper < t else t
+                    tau[m] = t
+                # τ_joints = Jᵀ τ_motors on hip and knee, the spring F = −k s − c ṡ.
+                forces = [tau[0] + tau[1], tau[1], -k * q2 - damping * dq2,
+                          tau[2] + tau[3], tau[3], -k * q5 - damping * dq5,
+                          tau[4] + tau[5], tau[5], -k * q8 - damping * dq8,
+                          tau[6] + tau[7], tau[7], -k * q11 - damping * dq11]
+                set_torques(body, joints, torque_control, forces=forces, physicsClientId=c)
+                step(physicsClientId=c)
+                t_sim += tick_dt
+            n = min(n + every, len(rows))
+            if until is not None:
+                self.t, self.motor_torques = t_sim, np.array(tau)   # what until() may look at
+                stopped = until()
         pid.integral[:] = integral
-        self.motor_targets = rows[n - 1]
+        self.motor_targets = np.array(rows[n - 1])
         self.motor_torques = np.array(tau)
+        self.t = t_sim
         return n
 
     def run_by_ticks(self, motor_targets, every=0, until=None):
@@ -290,6 +325,11 @@ class Laelaps:
         com, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
         rot = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
         return np.array(com) - rot @ np.array([P.TRUNK_COM_X, 0.0, 0.0]), np.array(orn)
+
+    def trunk_com_rpy(self):
+        """The trunk's CoM (world, m) and its roll, pitch, yaw (rad), as plain tuples."""
+        com, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        return com, p.getEulerFromQuaternion(orn)
 
     def rpy(self):
         """Roll, pitch, yaw of the trunk, rad."""

@@ -132,6 +132,33 @@ def test_each_termination_reason_can_be_triggered(flat, reason, pose):
     assert flat.observation_space.contains(obs)
 
 
+def test_the_fast_termination_check_decides_as_the_rule_on_the_whole_robot_com():
+    # _check_termination takes the trunk's CoM where the whole robot's cannot matter; at
+    # every check of these episodes (they end at the goal, by yaw and laterally) it must agree
+    # with the rule given the whole-robot CoM itself.
+    env = LaelapsEnv("ramp10")
+    fast, reasons, checks = env._check_termination, set(), [0]
+
+    def both():
+        reason = fast()
+        assert reason == env._termination_reason(env.robot.com(), env.robot.rpy())
+        checks[0] += 1
+        return reason
+
+    env._check_termination = both
+    rng = np.random.default_rng(5)
+    for seed in range(6):
+        obs, _ = env.reset(seed=seed)
+        scale = 0.1 * seed                           # from the neutral trot to wild actions
+        for _ in range(8):
+            obs, _, terminated, _, info = env.step(rng.uniform(-scale, scale, 8))
+            if terminated:
+                reasons.add(info["termination_reason"])
+                break
+    env.close()
+    assert checks[0] > 1000 and {"goal", "yaw", "lateral"} <= reasons
+
+
 def test_time_limit_truncates():
     env = gym.make("Laelaps-Flat-v0", max_episode_steps=2)
     env.reset(seed=0)

@@ -83,6 +83,26 @@ def test_trunk_centre_of_mass_lies_midway_between_front_and_hind_hips(robot):
     assert midway == pytest.approx(0.01)             # 0.30 ahead, 0.28 behind the origin
 
 
+def test_whole_robot_com_stays_within_com_reach_of_the_trunks(robot):
+    # The env skips the costly whole-robot CoM while the trunk's is com_reach from every
+    # limit: that is exact only if no pose of the legs takes the CoM farther than this.
+    assert 0.03 < robot.com_reach < 0.05             # the legs are 13 % of the mass
+    rng, farthest = np.random.default_rng(0), 0.0
+    for _ in range(300):
+        rpy = rng.uniform(-np.pi, np.pi, 3)
+        p.resetBasePositionAndOrientation(robot.body, rng.uniform(-1, 1, 3),
+                                          p.getQuaternionFromEuler(rpy), physicsClientId=robot.client)
+        for joint in robot.joints:
+            low, high = p.getJointInfo(robot.body, joint, physicsClientId=robot.client)[8:10]
+            margin = 0.02 * (high - low)             # a little past the soft limits
+            p.resetJointState(robot.body, joint, rng.uniform(low - margin, high + margin),
+                              physicsClientId=robot.client)
+        trunk, _ = p.getBasePositionAndOrientation(robot.body, physicsClientId=robot.client)
+        farthest = max(farthest, np.linalg.norm(robot.com() - np.array(trunk)))
+    assert farthest <= robot.com_reach
+    assert farthest > 0.5 * robot.com_reach          # the bound is not loose by much
+
+
 def test_foot_ground_friction_is_the_product_bullet_uses(robot):
     # Bullet multiplies the two lateralFriction values; Gazebo took the smaller, 1.2.
     ground = add_flat_ground(robot.client)
