@@ -11,14 +11,16 @@ The update is also set against the env step's floor, the time spent inside
 pybullet.stepSimulation (benchmarks/bench_floor.py).
 
 Then the prediction of the full Fig. 5a set (3 seeds each of DDPG and SAC at 20K steps
-and PPO at 25K, validation every 500 steps): the per-step costs times the steps, plus the
-validations, each counted three ways: at its measured cost (an untrained policy falls
-early, so these are short), with episodes as long as in the kept Fig. 5a runs (their
-eval_length column, docs/results/runs/fig5a: the best estimate), and at its upper bound
-(every one of its eval_episodes episodes running to the 30-step time limit). On 1 worker the runs follow each other; on 2 workers the longest
-runs go first to whichever worker is free, and every cost is multiplied by the slowdown
-measured with two processes training side by side (`--pair`; they share the memory and
-the caches of one machine).
+and PPO at 25K, validation every 500 steps). A short run's policies fall early, and a
+step that ends an episode stops at the tick it ends, so its steps are cheaper than a
+trained policy's, which run their whole second: the simulation and the validation are
+therefore counted per physics tick and scaled to whole steps (400 ticks). The
+validations are counted two ways: with episodes as long as in the kept Fig. 5a runs
+(their eval_length column, docs/results/runs/fig5a: the best estimate) and at their upper
+bound (every one of the eval_episodes episodes running to the 30-step time limit). On 1
+worker the runs follow each other; on 2 workers the longest runs go first to whichever
+worker is free, and every cost is multiplied by the slowdown measured with two processes
+training side by side (`--pair`; they share the memory and the caches of one machine).
 
 Usage, from the repository root:
     python -m benchmarks.bench_budget [--steps 600] [--pair] [--runs docs/results/runs/fig5a]
@@ -42,6 +44,7 @@ ENV_ID = "Laelaps-Ramp10-v0"
 FIG5A = {"ddpg": 20_000, "sac": 20_000, "ppo": 25_000}      # steps per run, 3 seeds each
 SEEDS = 3
 EPISODE_LIMIT = 30                                          # steps: the training ramp's
+STEP_TICKS = 400                                            # physics ticks of a whole step
 
 
 class Timer:
@@ -49,7 +52,7 @@ class Timer:
 
     def __init__(self):
         self.total = {"sim": 0.0, "inside": 0.0, "update": 0.0, "validation": 0.0}
-        self.count = {"validation": 0, "validation_steps": 0}
+        self.count = {"validation": 0, "validation_steps": 0, "ticks": 0, "validation_ticks": 0}
 
     def wrap(self, part, fn):
         def timed(*args, **kwargs):
@@ -70,10 +73,16 @@ class TimedEnv(gym.Wrapper):
         self.timer, self.training = timer, training
 
     def step(self, action):
-        if not self.training:
-            self.timer.count["validation_steps"] += 1
-            return self.env.step(action)
-        return self.timer.wrap("sim", self.env.step)(action)
+        robot, count = self.env.unwrapped.robot, self.timer.count
+        t_before = robot.t
+        if self.training:
+            result = self.timer.wrap("sim", self.env.step)(action)
+        else:
+            count["validation_steps"] += 1
+            result = self.env.step(action)
+        ticks = round((robot.t - t_before) / robot.physics_dt)
+        count["ticks" if self.training else "validation_ticks"] += ticks
+        return result
 
 
 def measure(algo, steps):
@@ -113,15 +122,28 @@ def measure(algo, steps):
     updated_steps = steps - getattr(cfg, "update_after", 0)
     n_val = timer.count["validation"]
     rest = wall - timer.total["sim"] - timer.total["update"] - timer.total["validation"]
+    count, full_step = timer.count, STEP_TICKS
     return {"sim": timer.total["sim"] / steps, "update": timer.total["update"] / updated_steps,
             "rest": rest / steps, "validation": timer.total["validation"] / n_val,
-            "validation_steps": timer.count["validation_steps"] / n_val,
-            "floor": timer.total["inside"] / (steps + timer.count["validation_steps"]),
+            "validation_steps": count["validation_steps"] / n_val,
+            "floor": timer.total["inside"] / (steps + count["validation_steps"]),
+            "ticks": count["ticks"] / steps,
+            "sim_full": timer.total["sim"] / count["ticks"] * full_step,
+            "validation_full": timer.total["validation"] / max(count["validation_ticks"], 1)
+            * full_step,
             "episodes": cfg.eval_episodes, "wall": wall}
+
+
+def warm_up():
+    """The first optimizer of a process imports torch._dynamo, about 2 s once. Done before
+    any timing, or the first run measured in a process counts it as 3-4 ms of "rest" per
+    step."""
+    torch.optim.Adam([torch.zeros(1, requires_grad=True)])
 
 
 def _measure_in_child(args):
     os.environ.setdefault("OMP_NUM_THREADS", "1")
+    warm_up()
     return measure(*args)
 
 
@@ -137,10 +159,12 @@ def kept_validation_steps(runs, algo):
 
 
 def run_time(cost, algo, validation):
-    """Seconds of one Fig. 5a run of `algo` from per-step costs and a validation's cost."""
+    """Seconds of one Fig. 5a run of `algo` from per-step costs (whole steps) and a
+    validation's cost."""
     steps = FIG5A[algo]
     cfg = ALGOS[algo][0]()
-    return steps * (cost["sim"] + cost["update"] + cost["rest"]) + steps // cfg.eval_every * validation
+    return (steps * (cost["sim_full"] + cost["update"] + cost["rest"])
+            + steps // cfg.eval_every * validation)
 
 
 def makespan(durations, workers):
@@ -161,10 +185,11 @@ def main():
                         help="kept Fig. 5a runs whose validation episode lengths to count")
     args = parser.parse_args()
     kept = {algo: kept_validation_steps(args.runs, algo) for algo in FIG5A}
+    warm_up()
     costs = {}
     print(f"per env step, one process, 1 torch thread, {args.steps} steps of each train():")
     print(f"{'algo':5s} {'sim':>8s} {'update':>8s} {'rest':>7s} {'total':>8s}  "
-          f"{'update/physics':>14s}  validation (episodes' steps)")
+          f"{'update/physics':>14s}  validation (episodes' steps)  ticks/step  sim, whole step")
     for algo in FIG5A:
         steps = args.steps if algo != "ppo" else max(256, args.steps // 256 * 256)
         c = measure(algo, steps)
@@ -172,7 +197,7 @@ def main():
         total = c["sim"] + c["update"] + c["rest"]
         print(f"{algo:5s} {c['sim'] * 1e3:6.1f}ms {c['update'] * 1e3:6.1f}ms {c['rest'] * 1e3:5.1f}ms "
               f"{total * 1e3:6.1f}ms  {c['update'] / c['floor']:14.2f}  {c['validation']:.2f} s "
-              f"({c['validation_steps']:.0f})")
+              f"({c['validation_steps']:.0f}) {c['ticks']:11.0f}  {c['sim_full'] * 1e3:8.1f}ms")
 
     slowdown = 1.0
     if args.pair:
@@ -183,24 +208,23 @@ def main():
         print(f"two runs side by side (SAC and DDPG): {slowdown:.2f}x the wall time of each alone")
 
     print("\npredicted Fig. 5a set (3 seeds of DDPG 20K, SAC 20K, PPO 25K steps):")
-    for label, validation in (("validations as measured", None),
-                              ("validations as in the kept runs", "kept"),
+    for label, validation in (("validations as in the kept runs", "kept"),
                               ("validations at their upper bound", "bound")):
         runs, per_algo = [], {}
         for algo, c in costs.items():
-            per_step = c["validation"] / max(c["validation_steps"], 1)
             n_val = FIG5A[algo] // ALGOS[algo][0]().eval_every
-            v = {None: c["validation"], "kept": kept[algo] / n_val * per_step,
-                 "bound": c["episodes"] * EPISODE_LIMIT * per_step}[validation]
-            per_algo[algo] = run_time(c, algo, v)
-            runs += [per_algo[algo]] * SEEDS
+            v = c["validation_full"] * (kept[algo] / n_val if validation == "kept"
+                                        else c["episodes"] * EPISODE_LIMIT)
+            per_algo[algo] = (run_time(c, algo, v), n_val * v)
+            runs += [per_algo[algo][0]] * SEEDS
         one, two = makespan(runs, 1), makespan(runs, 2) * slowdown
         print(f"  {label:33s} 1 worker {one / 60:5.1f} min   2 workers {two / 60:5.1f} min"
               + ("" if args.pair else " (no --pair: slowdown 1 assumed)"))
         if validation == "kept":
             one_run = per_algo
     print("  one run, validations as in the kept runs: "
-          + ", ".join(f"{a} {t / 60:.1f} min" for a, t in one_run.items()))
+          + ", ".join(f"{a} {t / 60:.1f} min ({v / t:.0%} validating)"
+                      for a, (t, v) in one_run.items()))
     print("  validation env steps of one kept run: "
           + ", ".join(f"{a} {kept[a]:.0f}" for a in FIG5A))
 

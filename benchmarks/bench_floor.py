@@ -10,7 +10,10 @@ the machine's noise hits both alike:
   - for the fast loop, where a tick's time goes: each PyBullet call of the loop and the
     env's termination check timed alone (in rounds of their own, since every timer adds
     its own two clock reads), and the rest, which is the controller's arithmetic, the
-    loop itself and the once-per-step work (planner, observation, reward).
+    loop itself and the once-per-step work (planner, observation, reward);
+  - the fast loop's calls and arithmetic alone, with stepSimulation replaced by nothing
+    (the robot stands still, so every tick reads the same state): what the same Python
+    costs when no physics step runs between two ticks.
 The timer around stepSimulation adds two perf_counter calls a tick; they count on the
 controller's side of the ratio.
 
@@ -22,6 +25,7 @@ import time
 import numpy as np
 import pybullet
 
+from envs.gait import trot_targets
 from envs.laelaps_env import LaelapsEnv
 
 TIMED_CALLS = ("stepSimulation", "getJointStates", "setJointMotorControlArray")
@@ -83,6 +87,21 @@ def measure(env, steps, seed):
     return wall, spent, ticks, resets / n_resets
 
 
+def without_physics(env, rounds=20):
+    """Seconds per tick of robot.run over one step's targets, stepSimulation a no-op."""
+    env.reset(seed=0)
+    robot = env.robot
+    targets = trot_targets(0.0, env.n_ticks, robot.physics_dt, np.zeros(4), np.full(4, -0.535))
+    pybullet.stepSimulation = lambda **kwargs: None
+    try:
+        start = time.perf_counter()
+        for _ in range(rounds):
+            robot.run(targets)
+        return (time.perf_counter() - start) / (rounds * len(targets))
+    finally:
+        time_only(())
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5)
@@ -120,6 +139,8 @@ def main():
     rest = outside - sum(np.median(values) for values in parts.values())
     print(f"  {'the rest':26s} {rest * 1e6:6.2f} us  (controller arithmetic, loop, per-step work)")
     print(f"  {'all':26s} {outside * 1e6:6.2f} us, against {fast[1] / ticks * 1e6:.2f} us inside")
+    print(f"the same loop with stepSimulation doing nothing: "
+          f"{without_physics(breakdown_env) * 1e6:.2f} us a tick")
     for env in (*envs.values(), breakdown_env):
         env.close()
 

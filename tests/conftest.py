@@ -1,5 +1,25 @@
 """One torch thread for every test: the networks here are small, where a second thread
-costs more than it gains, and the suite must leave the machine's other core alone."""
+costs more than it gains, and the suite must leave the machine's other core alone.
+
+And the longest test files first. With -n, xdist hands whole files (--dist loadfile) to
+whichever worker is free, in the order of the collection (--no-loadscope-reorder, in
+pyproject.toml). Started last, a file of two minutes leaves one worker running it alone
+at the end; started first, the short files fill in around it.
+"""
 import torch
 
 torch.set_num_threads(1)
+
+# Seconds per file in one run of the suite on 2 cores (python -m pytest -n auto
+# --durations=0, summed per file); every file not named here takes under 15 s.
+LONGEST_FIRST = ("test_train.py",          # 151 s
+                 "test_labs.py",           # 114 s
+                 "test_lab_exercises.py",  # 101 s
+                 "test_cluster.py",        # 71 s
+                 "test_run_folder.py",     # 63 s
+                 "test_evaluate.py")       # 52 s
+
+
+def pytest_collection_modifyitems(items):
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))   # stable: a file's order stays
