@@ -9,8 +9,9 @@ winner is measured again on seeds it was not chosen on, because the best of 101 
 on the same 20 episodes is the luckiest of them, not the best constant.
 
 With --start-yaw the start heading is set instead of drawn (reset's `start_yaw` option)
-and only the neutral action and the feedback run, on the training ramp: how their goal
-counts fall with the heading error the start hands them (docs/env.md).
+and only the neutral action and the feedback run, on the training ramp or the --env
+given: how their goal counts fall with the heading error the start hands them
+(docs/env.md).
 
 With --reference-physics every episode runs at the authors' 1 ms physics step with
 PyBullet's default 50 solver iterations instead of the default 2.5 ms and 20: the check
@@ -19,7 +20,7 @@ that the faster step leaves the task's outcomes as they are (docs/performance.md
 Usage, from the repository root:
     python -m benchmarks.bench_baselines [--seeds 20] [--constants 100] [--workers 2]
                                          [--env ID ...] [--reference-physics]
-    python -m benchmarks.bench_baselines --start-yaw 0 0.04 0.08 0.12 [--seeds 20]
+    python -m benchmarks.bench_baselines --start-yaw 0 0.04 0.08 0.12 [--seeds 20] [--env ID ...]
 """
 import argparse
 from collections import Counter
@@ -84,14 +85,15 @@ HEADER = ("| env | policy | return: mean (min - max) | distance [m] | goal | why
           "| abs yaw after 1 s [rad]: goal / not |\n|---|---|---|---|---|---|---|")
 
 
-def sweep_start_yaw(pool, headings, seeds, physics):
+def sweep_start_yaw(pool, env_ids, headings, seeds, physics):
     """The neutral action and the feedback with the start heading set, not drawn."""
-    print(HEADER.replace("| env |", "| start yaw [rad] |", 1))
-    for yaw in headings:
-        for label, policy in (("neutral", "neutral"), ("hand-made feedback", "feedback")):
-            runs = run_all(pool, [("Laelaps-Ramp10-v0", policy, s, physics, {"start_yaw": yaw})
-                                  for s in seeds])
-            print_row(f"{yaw:+.2f}", label, runs, len(seeds))
+    for env_id in env_ids:
+        print(f"{env_id}\n" + HEADER.replace("| env |", "| start yaw [rad] |", 1))
+        for yaw in headings:
+            for label, policy in (("neutral", "neutral"), ("hand-made feedback", "feedback")):
+                runs = run_all(pool, [(env_id, policy, s, physics, {"start_yaw": yaw})
+                                      for s in seeds])
+                print_row(f"{yaw:+.2f}", label, runs, len(seeds))
 
 
 def main():
@@ -99,12 +101,14 @@ def main():
     parser.add_argument("--seeds", type=int, default=20, help="episode seeds per policy")
     parser.add_argument("--constants", type=int, default=100, help="random constant actions")
     parser.add_argument("--workers", type=int, default=2, help="episodes run in parallel")
-    parser.add_argument("--env", nargs="+", default=list(envs.ENV_IDS), help="env ids (default: all)")
+    parser.add_argument("--env", nargs="+",
+                        help="env ids (default: all; with --start-yaw, the training ramp)")
     parser.add_argument("--start-yaw", nargs="+", type=float, metavar="RAD",
                         help="set the start heading to each of these instead of drawing it")
     parser.add_argument("--reference-physics", action="store_true",
                         help="the authors' 1 ms step with 50 solver iterations")
     args = parser.parse_args()
+    args.env = args.env or (["Laelaps-Ramp10-v0"] if args.start_yaw else list(envs.ENV_IDS))
     for name in ("seeds", "constants", "workers"):
         if getattr(args, name) < 1:
             parser.error(f"--{name} must be at least 1")
@@ -120,7 +124,7 @@ def main():
 
     with Pool(args.workers) as pool:
         if args.start_yaw:
-            sweep_start_yaw(pool, args.start_yaw, seeds, physics)
+            sweep_start_yaw(pool, args.env, args.start_yaw, seeds, physics)
             return
         candidates, goals = search_constants(pool, args.constants, search_seeds, physics)
         best = candidates[int(np.argmax(goals))]
