@@ -127,7 +127,7 @@ def test_a_sweep_makes_one_run_per_value_named_after_it(tmp_path):
         assert (run / "progress.csv").exists()
 
 
-def test_resume_of_several_runs_skips_the_complete_and_starts_the_unstarted(tmp_path):
+def test_resume_of_several_runs_skips_the_complete_and_starts_the_unstarted(tmp_path, capsys):
     done = tmp_path / "done"
     assert train("--algo", "sac", "--steps", 20, "--out", done, *PENDULUM).returncode == 0
     done_rows = (done / "progress.csv").read_text()
@@ -148,9 +148,9 @@ def test_resume_of_several_runs_skips_the_complete_and_starts_the_unstarted(tmp_
     # save leaves) is refused, so the rows are never rewritten.
     assert train("--resume", planned, "--steps", 40).returncode == 0
     (planned / "checkpoint.pt").unlink()
-    result = train("--resume", planned)
-    assert result.returncode == 2
-    assert "progress.csv has 2 rows but there is no checkpoint.pt" in result.stderr
+    code, err = refused(["--resume", planned], capsys)
+    assert code == 2
+    assert "progress.csv has 2 rows but there is no checkpoint.pt" in err
 
 
 def test_help_lists_every_config_field_with_its_default():
@@ -301,46 +301,47 @@ def test_the_seed_is_the_one_asked_for(tmp_path, monkeypatch, args, seeds, names
     assert not (tmp_path / "runs").exists()                  # plan() writes nothing
 
 
-def test_an_existing_run_folder_is_never_overwritten(tmp_path):
+def test_an_existing_run_folder_is_never_overwritten(tmp_path, capsys):
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / "keep.txt").write_text("precious")
-    result = train("--algo", "sac", "--out", tmp_path / "run")
-    assert result.returncode == 2 and "is never overwritten" in result.stderr
-    assert "--resume" in result.stderr
+    code, err = refused(["--algo", "sac", "--out", tmp_path / "run"], capsys)
+    assert code == 2 and "is never overwritten" in err
+    assert "--resume" in err
     assert (tmp_path / "run" / "keep.txt").read_text() == "precious"
 
 
-def test_resume_refuses_missing_truncated_or_foreign_checkpoints(tmp_path):
-    result = train("--resume", tmp_path / "nothing")
-    assert result.returncode == 2 and "cannot resume" in result.stderr
+# The refusals below run train.py's main in this process (refused): the run they refuse is
+# made by a real command, and a traceback would fail the test as an exception.
+def test_resume_refuses_missing_truncated_or_foreign_checkpoints(tmp_path, capsys):
+    code, err = refused(["--resume", tmp_path / "nothing"], capsys)
+    assert code == 2 and "cannot resume" in err
 
     run = tmp_path / "run"
     assert tiny_run("sac", run, steps=10).returncode == 0
     data = (run / "checkpoint.pt").read_bytes()
     (run / "checkpoint.pt").write_bytes(data[: len(data) // 3])
-    result = train("--resume", run)
-    assert result.returncode == 2 and "cannot load checkpoint" in result.stderr
+    code, err = refused(["--resume", run], capsys)
+    assert code == 2 and "cannot load checkpoint" in err
 
     torch.save({"algo": "ddpg"}, run / "checkpoint.pt")
-    result = train("--resume", run)
-    assert result.returncode == 2 and "is from 'ddpg', not 'sac'" in result.stderr
+    code, err = refused(["--resume", run], capsys)
+    assert code == 2 and "is from 'ddpg', not 'sac'" in err
 
     settings = json.loads((run / "config.json").read_text())
     (run / "config.json").write_text(json.dumps({**settings, "algo": "ddpg"}))
-    result = train("--resume", run)
-    assert result.returncode == 2 and "the config does not fit DDPGConfig" in result.stderr
+    code, err = refused(["--resume", run], capsys)
+    assert code == 2 and "the config does not fit DDPGConfig" in err
 
 
-def test_resume_refuses_a_checkpoint_whose_tensors_do_not_fit(tmp_path):
+def test_resume_refuses_a_checkpoint_whose_tensors_do_not_fit(tmp_path, capsys):
     run = tmp_path / "run"
     assert tiny_run("sac", run, steps=10).returncode == 0
     state = torch.load(run / "checkpoint.pt", weights_only=True)
     state["buffer"]["o"] = torch.zeros(3, 3)                 # edited: the wrong shape
     torch.save(state, run / "checkpoint.pt")
-    result = train("--resume", run, "--steps", 20)
-    assert result.returncode == 2
-    assert "cannot resume" in result.stderr and "does not fit this config's networks" in result.stderr
-    assert "Traceback" not in result.stderr
+    code, err = refused(["--resume", run, "--steps", 20], capsys)
+    assert code == 2
+    assert "cannot resume" in err and "does not fit this config's networks" in err
 
 
 def test_tensorboard_is_optional_and_gets_the_same_rows(tmp_path, capsys):
