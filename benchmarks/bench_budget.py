@@ -122,15 +122,15 @@ def measure(algo, steps):
     updated_steps = steps - getattr(cfg, "update_after", 0)
     n_val = timer.count["validation"]
     rest = wall - timer.total["sim"] - timer.total["update"] - timer.total["validation"]
-    count, full_step = timer.count, STEP_TICKS
+    count = timer.count
     return {"sim": timer.total["sim"] / steps, "update": timer.total["update"] / updated_steps,
             "rest": rest / steps, "validation": timer.total["validation"] / n_val,
             "validation_steps": count["validation_steps"] / n_val,
             "floor": timer.total["inside"] / (steps + count["validation_steps"]),
             "ticks": count["ticks"] / steps,
-            "sim_full": timer.total["sim"] / count["ticks"] * full_step,
+            "sim_full": timer.total["sim"] / count["ticks"] * STEP_TICKS,
             "validation_full": timer.total["validation"] / max(count["validation_ticks"], 1)
-            * full_step,
+            * STEP_TICKS,
             "episodes": cfg.eval_episodes, "wall": wall}
 
 
@@ -151,8 +151,6 @@ def kept_validation_steps(runs, algo):
     """Mean env steps of all the validations of one kept Fig. 5a run of algo: the sum of
     its progress.csv's eval_length (a mean per validation) times its episodes."""
     folders = sorted(Path(runs).glob(f"{algo}-*"))
-    if not folders:
-        raise SystemExit(f"--runs {runs}: no {algo}-* run folder in it")
     episodes = ALGOS[algo][0]().eval_episodes
     return sum(sum(row["eval_length"] for row in read_progress(folder)) * episodes
                for folder in folders) / len(folders)
@@ -184,6 +182,13 @@ def main():
     parser.add_argument("--runs", type=Path, default=Path("docs/results/runs/fig5a"),
                         help="kept Fig. 5a runs whose validation episode lengths to count")
     args = parser.parse_args()
+    first_update = max(getattr(ALGOS[algo][0](), "update_after", 0) for algo in FIG5A)
+    if args.steps <= first_update:
+        parser.error(f"--steps must be more than {first_update}, the steps before the first "
+                     f"update, got {args.steps}")
+    missing = [algo for algo in FIG5A if not any(args.runs.glob(f"{algo}-*"))]
+    if missing:
+        parser.error(f"--runs {args.runs}: no {missing[0]}-* run folder in it")
     kept = {algo: kept_validation_steps(args.runs, algo) for algo in FIG5A}
     warm_up()
     costs = {}
