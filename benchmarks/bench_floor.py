@@ -7,10 +7,11 @@ the machine's noise hits both alike:
   - the wall time of one env.step (1 s simulated, 400 ticks) and the part of it spent
     inside stepSimulation, and their ratio (the target: at most 1.35);
   - the wall time of env.reset;
-  - for the fast loop, where a tick's time goes: each PyBullet call of the loop and the
-    env's termination check timed alone (in rounds of their own, since every timer adds
-    its own two clock reads), and the rest, which is the controller's arithmetic, the
-    loop itself and the once-per-step work (planner, observation, reward);
+  - for the fast loop, where a tick's time goes: each PyBullet call of the loop, the
+    env's termination check and the step's once-per-step work (the planner and IK for all
+    its ticks before the first, the CoM, observation, reward and info after the last, the
+    last termination check with them) timed alone, in rounds of their own since every timer adds its own two clock reads;
+    and the rest, which is the controller's arithmetic and the loop itself;
   - the fast loop's calls and arithmetic alone, with stepSimulation replaced by nothing
     (the robot stands still, so every tick reads the same state): what the same Python
     costs when no physics step runs between two ticks.
@@ -30,7 +31,7 @@ from envs.laelaps_env import LaelapsEnv
 
 TIMED_CALLS = ("stepSimulation", "getJointStates", "setJointMotorControlArray")
 ORIGINALS = {name: getattr(pybullet, name) for name in TIMED_CALLS}
-SPENT = {name: 0.0 for name in (*TIMED_CALLS, "termination check")}
+SPENT = {name: 0.0 for name in (*TIMED_CALLS, "termination check", "once-per-step work")}
 
 
 def timed(name, function):
@@ -59,6 +60,33 @@ def readable_env():
 def timed_termination(env):
     """env, with the time of its termination checks added to SPENT."""
     env._check_termination = timed("termination check", env._check_termination)
+    return env
+
+
+def timed_step_ends(env):
+    """env, with the time of each step before its first getJointStates and after its last
+    stepSimulation (the once-per-step work) added to SPENT."""
+    step, marks = env.step, {}
+
+    def first_states(*args, **kwargs):
+        marks.setdefault("first", time.perf_counter())
+        return ORIGINALS["getJointStates"](*args, **kwargs)
+
+    def last_step(*args, **kwargs):
+        ORIGINALS["stepSimulation"](*args, **kwargs)
+        marks["last"] = time.perf_counter()
+
+    def call(action):
+        pybullet.getJointStates, pybullet.stepSimulation = first_states, last_step
+        marks.clear()
+        start = time.perf_counter()
+        try:
+            return step(action)
+        finally:
+            end = time.perf_counter()
+            time_only(())
+            SPENT["once-per-step work"] += marks["first"] - start + end - marks["last"]
+    env.step = call
     return env
 
 
@@ -111,6 +139,7 @@ def main():
         parser.error("--rounds and --steps must be at least 1")
     envs = {"fast (Laelaps.run)": LaelapsEnv("ramp10"), "readable (tick + control)": readable_env()}
     breakdown_env = timed_termination(LaelapsEnv("ramp10"))
+    step_ends_env = timed_step_ends(LaelapsEnv("ramp10"))
     results = {name: [] for name in envs}
     parts = {name: [] for name in list(SPENT)[1:]}
     for r in range(args.rounds):
@@ -121,7 +150,8 @@ def main():
                                   (wall - spent["stepSimulation"]) / ticks, ticks / args.steps))
         for name in parts:                          # one timer at a time, the same episodes
             time_only((name,))
-            _, spent, ticks, _ = measure(breakdown_env, args.steps, seed=1000 * r)
+            env = step_ends_env if name == "once-per-step work" else breakdown_env
+            _, spent, ticks, _ = measure(env, args.steps, seed=1000 * r)
             parts[name].append(spent[name] / ticks)
     time_only(())
     print(f"training ramp, random actions, {args.rounds} rounds x {args.steps} steps each; medians")
@@ -137,11 +167,11 @@ def main():
     for name, values in parts.items():
         print(f"  {name:26s} {np.median(values) * 1e6:6.2f} us")
     rest = outside - sum(np.median(values) for values in parts.values())
-    print(f"  {'the rest':26s} {rest * 1e6:6.2f} us  (controller arithmetic, loop, per-step work)")
+    print(f"  {'the rest':26s} {rest * 1e6:6.2f} us  (the controller's arithmetic, the loop)")
     print(f"  {'all':26s} {outside * 1e6:6.2f} us, against {fast[1] / ticks * 1e6:.2f} us inside")
     print(f"the same loop with stepSimulation doing nothing: "
           f"{without_physics(breakdown_env) * 1e6:.2f} us a tick")
-    for env in (*envs.values(), breakdown_env):
+    for env in (*envs.values(), breakdown_env, step_ends_env):
         env.close()
 
 

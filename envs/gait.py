@@ -4,6 +4,8 @@ Within one RL step the action, and so every ellipse centre, is constant. The mot
 targets of all its physics ticks are therefore computed in one vectorised call, about
 80x cheaper per tick than one call per tick (docs/performance.md).
 """
+import functools
+
 import numpy as np
 
 from planner import GaitParams, leg_time, toe_position, trot_phase_shifts
@@ -21,12 +23,20 @@ def trot_targets(t_start, n_ticks, tick_dt, x_c, y_c, gait=TROT):
 
     x_c, y_c: the four ellipse centres in the hip frames (legs LF, RF, LH, RH), m.
     """
-    dt_leg = leg_time(0.0, trot_phase_shifts(gait), gait)       # checked phase shifts
     t_sim = t_start + tick_dt * np.arange(n_ticks)
-    x, y = toe_position(t_sim[:, None] + dt_leg, np.asarray(x_c, float), np.asarray(y_c, float),
-                        gait)
-    theta_hip, theta_knee = leg_ik(x, y)
-    return np.stack([theta_hip, theta_knee], axis=2).reshape(n_ticks, 8)
+    x, y = toe_position(t_sim[:, None] + phase_shifts(gait), np.asarray(x_c, float),
+                        np.asarray(y_c, float), gait)
+    targets = np.empty((n_ticks, 8))
+    targets[:, 0::2], targets[:, 1::2] = leg_ik(x, y)          # leg by leg: hip, knee
+    return targets
+
+
+@functools.lru_cache(maxsize=8)
+def phase_shifts(gait):
+    """The trot's Δt_leg (4, read-only), checked by leg_time once per gait, not every step."""
+    shifts = leg_time(0.0, trot_phase_shifts(gait), gait)
+    shifts.setflags(write=False)
+    return shifts
 
 
 def trot(robot, duration, x_c=0.0, y_c=-0.53, gait=TROT, sample_every=0.01):

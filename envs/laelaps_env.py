@@ -123,6 +123,7 @@ class LaelapsEnv(gym.Env):
             raise ValueError(f"action_duration {action_duration!r} s is shorter than one physics "
                              f"tick of {self.robot.physics_dt} s")
         self.com_start = self.com_prev = np.zeros(3)
+        self._x_clear, self._y_clear = -math.inf, MAX_LATERAL - self.robot.com_reach
         self.gait_phase = 0.0
         self._sliders = []
 
@@ -150,6 +151,9 @@ class LaelapsEnv(gym.Env):
             robot.tick()
         robot.t = 0.0                          # the gait starts with the first step
         self.com_start = self.com_prev = robot.com()
+        # _check_termination's bounds on the trunk's CoM, as plain floats (numpy scalars
+        # would cost more than the comparisons).
+        self._x_clear = float(self.com_start[0]) + self.goal_distance - robot.com_reach
         return self._observation(), self._info(self.com_start, (0.0, 0.0), None,
                                                np.full(4, toe_x), np.full(4, toe_y))
 
@@ -249,7 +253,7 @@ class LaelapsEnv(gym.Env):
                 samples["t"].append(robot.t)
                 samples["rpy"].append(robot.rpy())
                 samples["com"].append(robot.com())
-                samples["motor_torques"].append(robot.motor_torques.copy())
+                samples["motor_torques"].append(robot.motor_torques)
             if ticks % check == 0 or ticks >= len(targets):
                 reason = self._check_termination()
             return reason is not None
@@ -266,20 +270,19 @@ class LaelapsEnv(gym.Env):
         """_termination_reason now, with the whole-robot CoM only where it could matter.
 
         The CoM's getLinkStates costs more than the rest of the check. The CoM lies within
-        robot.com_reach (0.04 m) of the trunk's, so while the trunk's is finite and farther
-        than that from the goal and from the lateral limit, and roll, pitch and yaw are
-        within their limits (the pitch limit on flat ground, the lowest), no condition can be
-        met. Only otherwise is the CoM computed, and the rule decides on it.
+        robot.com_reach (0.04 m) of the trunk's, so while the trunk's is finite and short of
+        the bounds set at reset (the goal and the lateral limit, each less com_reach), and
+        roll, pitch and yaw are within their limits (the pitch limit on flat ground, the
+        lowest), no condition can be met. Only otherwise is the CoM computed, and the rule
+        decides on it. (Chained comparisons are False for NaN, so NaN takes the rule's path.)
         """
-        robot = self.robot
-        trunk, rpy = robot.trunk_com_rpy()
-        reach = robot.com_reach
-        if (-math.inf < trunk[0] + reach - self.com_start[0] < self.goal_distance
-                and abs(trunk[1]) + reach <= MAX_LATERAL and abs(trunk[2]) < math.inf
-                and abs(rpy[0]) <= MAX_ROLL and abs(rpy[1]) <= MAX_PITCH_OVER_SLOPE
-                and abs(rpy[2]) <= MAX_YAW):
+        (x, y, z), (roll, pitch, yaw) = self.robot.trunk_com_rpy()
+        if (-math.inf < x < self._x_clear and -self._y_clear <= y <= self._y_clear
+                and -math.inf < z < math.inf and -MAX_ROLL <= roll <= MAX_ROLL
+                and -MAX_PITCH_OVER_SLOPE <= pitch <= MAX_PITCH_OVER_SLOPE
+                and -MAX_YAW <= yaw <= MAX_YAW):
             return None
-        return self._termination_reason(robot.com(), rpy)
+        return self._termination_reason(self.robot.com(), (roll, pitch, yaw))
 
     def _termination_reason(self, com, rpy):
         """Why the episode ends with the whole robot's CoM at com and the trunk at rpy, or None."""
@@ -309,7 +312,7 @@ class LaelapsEnv(gym.Env):
             "distance": float(com[0] - self.com_start[0]),
             "reached_goal": reason == "goal",
             "termination_reason": reason,
-            "motor_torques": self.robot.motor_torques.copy(),
+            "motor_torques": self.robot.motor_torques,
             "toe_centres": np.stack([x_c, y_c], axis=1).ravel(),
             "t_sim": self.robot.t,
         }

@@ -60,6 +60,13 @@ J_PARALLELOGRAM = parallelogram_matrix()
 # Spring rows of the joint vector: F = −k s − c ṡ on each spring joint, 0 elsewhere.
 SPRING_K_ROWS = np.tile([0.0, 0.0, P.SPRING_K], 4)
 SPRING_C_ROWS = np.tile([0.0, 0.0, P.SPRING_DAMPING], 4)
+# Laelaps.run's speed limits, per motor, as plain floats: ω_max, the taper's width, and
+# w_free, below which the headroom (ω_max − |ω|) / taper is exactly 1 in floats, so the cap
+# is ±τ_max. It is one ulp under ω_max − taper: |ω| < w_free means ω_max − |ω| > taper
+# before rounding, and so at least taper after it.
+W_MAX = MAX_SPEED.tolist()
+W_TAPER = [SPEED_TAPER * w for w in W_MAX]
+W_FREE = [float(np.nextafter(w - w_t, 0.0)) for w, w_t in zip(W_MAX, W_TAPER)]
 # Physics step and solver iterations. The authors' Gazebo world steps at 1 ms
 # (params.PHYSICS_DT). 2.5 ms with 20 solver iterations keeps trotting speed, body height
 # and the roll/pitch spread within 5 % of the 1 ms step with PyBullet's default 50
@@ -152,7 +159,7 @@ class Laelaps:
                              contactDamping=P.CONTACT_DAMPING, physicsClientId=c)
         self.pid = MotorPID(physics_dt)
         self.motor_targets = np.zeros(8)
-        self.motor_torques = np.zeros(8)
+        self._tau = np.zeros(8)
         self.t = 0.0
 
     # --- set-up ------------------------------------------------------------------------
@@ -190,10 +197,15 @@ class Laelaps:
             p.resetJointState(self.body, joint, value, 0.0, physicsClientId=c)
         self.pid.reset()
         self.motor_targets = theta.ravel().copy()
-        self.motor_torques = np.zeros(8)
+        self._tau = np.zeros(8)
         self.t = 0.0
 
     # --- one tick, many ticks --------------------------------------------------------------
+    @property
+    def motor_torques(self):
+        """The motor torques τ (8, leg by leg: hip, knee) of the last tick run, N·m; a copy."""
+        return np.array(self._tau)
+
     def joint_states(self):
         """Joint positions q and velocities q̇ (12 each, leg by leg: hip, knee, spring)."""
         states = p.getJointStates(self.body, self.joints, physicsClientId=self.client)
@@ -212,10 +224,10 @@ class Laelaps:
         """Motor PID, parallelogram and springs: send this tick's joint torques."""
         q, dq = self.joint_states()
         theta, omega = J_PARALLELOGRAM @ q, J_PARALLELOGRAM @ dq      # motor angles and speeds
-        self.motor_torques = self.pid.torque(self.motor_targets, theta, omega)
+        self._tau = self.pid.torque(self.motor_targets, theta, omega)
         # Parallelogram by virtual work (τ_joints = Jᵀ τ_motors), plus the leg springs of
         # paper 2.2 applied explicitly: F = −k s − c ṡ.
-        forces = J_PARALLELOGRAM.T @ self.motor_torques - SPRING_K_ROWS * q - SPRING_C_ROWS * dq
+        forces = J_PARALLELOGRAM.T @ self._tau - SPRING_K_ROWS * q - SPRING_C_ROWS * dq
         p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL,
                                     forces=forces.tolist(), physicsClientId=self.client)
 
@@ -223,15 +235,15 @@ class Laelaps:
         """One tick per row of motor_targets, shape (n_ticks, 8): tick() at PyBullet's floor.
 
         With `until`, until() is called after every `every` ticks and after the last; the
-        run stops at the first call that returns True (motor_torques are current then, the
-        PID's integral is written back at the end). Returns the number of ticks run.
+        run stops at the first call that returns True (t and motor_torques are current then,
+        the PID's integral is written back at the end). Returns the number of ticks run.
 
         The arithmetic of control() followed by stepSimulation, step for step in the same
         order, in plain Python floats on the lists PyBullet returns: on arrays of 8 and 12
         numbers, numpy's cost per call, not the arithmetic, is most of control()'s time
         (docs/performance.md). control() stays the readable reference; tests/test_sim.py
         holds this loop to it bit for bit. Each motor m below is one entry of
-        MotorPID.torque and limit_torque; forces[] is Jᵀ τ − k s − c ṡ.
+        MotorPID.torque and limit_torque; the forces sent are Jᵀ τ − k s − c ṡ.
         """
         if until is not None and not every >= 1:
             raise ValueError(f"every must be a positive number of ticks, got {every!r}")
@@ -241,10 +253,9 @@ class Laelaps:
         pid, c, body, joints = self.pid, self.client, self.body, self.joints
         kp, ki, kd, dt, i_max = pid.kp, pid.ki, pid.kd, pid.dt, pid.integral_limit
         integral = pid.integral.tolist()
-        w_max = MAX_SPEED.tolist()
-        w_taper = [SPEED_TAPER * w for w in w_max]       # the taper's width, per motor
+        w_max, w_taper, w_free = W_MAX, W_TAPER, W_FREE
         tau_max, k, damping = P.MAX_TORQUE, P.SPRING_K, P.SPRING_DAMPING
-        tau = [0.0] * 8
+        tau = self._tau = [0.0] * 8                     # motor_torques reads it, until() too
         get_states, set_torques, step = p.getJointStates, p.setJointMotorControlArray, \
             p.stepSimulation
         torque_control, tick_dt, t_sim = p.TORQUE_CONTROL, self.physics_dt, self.t
@@ -273,20 +284,19 @@ class Laelaps:
                     integral[m] = i_e
                     t = kp * e + ki * i_e - kd * omega
                     # Saturation, and the taper of torque in the direction of motion.
+                    free = w_free[m]
+                    if -free < omega < free:
+                        tau[m] = tau_max if t > tau_max else (-tau_max if t < -tau_max else t)
+                        continue
                     speed = omega if omega >= 0.0 else -omega    # abs(), without the call
-                    if w_max[m] - speed >= w_taper[m]:
-                        # Below the taper the headroom is exactly 1: the cap is ±τ_max.
-                        t = tau_max if t > tau_max else (-tau_max if t < -tau_max else t)
-                    else:
-                        headroom = (w_max[m] - speed) / w_taper[m]
-                        headroom = 0.0 if 0.0 > headroom else headroom
-                        headroom = 1.0 if 1.0 < headroom else headroom
-                        capped = tau_max * headroom
-                        upper = capped if omega > 0.0 else tau_max
-                        lower = -capped if omega < 0.0 else -tau_max
-                        t = lower if lower > t else t
-                        t = upper if upper < t else t
-                    tau[m] = t
+                    headroom = (w_max[m] - speed) / w_taper[m]
+                    headroom = 0.0 if 0.0 > headroom else headroom
+                    headroom = 1.0 if 1.0 < headroom else headroom
+                    capped = tau_max * headroom
+                    upper = capped if omega > 0.0 else tau_max
+                    lower = -capped if omega < 0.0 else -tau_max
+                    t = lower if lower > t else t
+                    tau[m] = upper if upper < t else t
                 # τ_joints = Jᵀ τ_motors on hip and knee, the spring F = −k s − c ṡ.
                 forces = [tau[0] + tau[1], tau[1], -k * q2 - damping * dq2,
                           tau[2] + tau[3], tau[3], -k * q5 - damping * dq5,
@@ -297,11 +307,10 @@ class Laelaps:
                 t_sim += tick_dt
             n = min(n + every, len(rows))
             if until is not None:
-                self.t, self.motor_torques = t_sim, np.array(tau)   # what until() may look at
+                self.t = t_sim                              # what until() may look at
                 stopped = until()
         pid.integral[:] = integral
         self.motor_targets = np.array(rows[n - 1])
-        self.motor_torques = np.array(tau)
         self.t = t_sim
         return n
 

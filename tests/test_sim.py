@@ -9,7 +9,9 @@ from envs.gait import TROT, trot, trot_targets
 from envs.laelaps_env import LaelapsEnv
 from robot import params as P
 from robot.kinematics import leg_ik
-from robot.sim import J_PARALLELOGRAM, MOTOR_NAMES, Laelaps, add_flat_ground
+from robot.motor import limit_torque
+from robot.sim import J_PARALLELOGRAM, MOTOR_NAMES, W_FREE, W_MAX, W_TAPER, Laelaps, \
+    add_flat_ground
 from robot.urdf import FOOT_RADIUS, FOOT_LINK_MASS
 
 NEUTRAL_Y = -0.535                 # the middle of the paper's y_c range [-0.55, -0.52]
@@ -253,6 +255,24 @@ def test_fast_run_is_tick_bit_for_bit_over_a_five_second_trot():
     assert np.abs(fast.motor_torques).max() > 0.0
     fast.close()
     readable.close()
+
+
+def test_below_w_free_limit_torque_only_saturates_as_the_fast_loop_assumes():
+    # Laelaps.run skips the speed taper while |ω| < W_FREE: there limit_torque must give
+    # exactly the saturated torque, up to the last float below W_FREE.
+    rng = np.random.default_rng(0)
+    for m in range(8):
+        speeds = np.append(rng.uniform(0.0, W_FREE[m], 2000), np.nextafter(W_FREE[m], 0.0))
+        omega = np.zeros((2 * len(speeds), 8))
+        omega[:, m] = np.concatenate([speeds, -speeds])
+        tau = rng.uniform(-2.0, 2.0, omega.shape) * P.MAX_TORQUE
+        tau[:, m] = 2.0 * P.MAX_TORQUE * np.sign(omega[:, m])     # along the motion: tapered
+        limited = limit_torque(tau, omega)
+        np.testing.assert_array_equal(limited, np.clip(tau, -P.MAX_TORQUE, P.MAX_TORQUE))
+        assert W_FREE[m] == pytest.approx(W_MAX[m] - W_TAPER[m], rel=1e-15)   # not loose
+        # At the taper's start the cap falls below τ_max for torque along the motion.
+        omega[:, m] = W_MAX[m] - 0.5 * W_TAPER[m]
+        assert limit_torque(tau, omega)[0, m] == pytest.approx(0.5 * P.MAX_TORQUE)
 
 
 def test_fast_run_is_tick_bit_for_bit_over_a_ramp_episode():
