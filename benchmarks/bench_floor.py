@@ -10,8 +10,9 @@ the machine's noise hits both alike:
   - for the fast loop, where a tick's time goes: each PyBullet call of the loop, the
     env's termination check and the step's once-per-step work (the planner and IK for all
     its ticks before the first, the CoM, observation, reward and info after the last, the
-    last termination check with them) timed alone, in rounds of their own since every timer adds its own two clock reads;
-    and the rest, which is the controller's arithmetic and the loop itself;
+    last termination check with them) timed alone, in rounds of their own since every
+    timer adds its own two clock reads; and the rest, which is the controller's
+    arithmetic and the loop itself;
   - the fast loop's calls and arithmetic alone, with stepSimulation replaced by nothing
     (the robot stands still, so every tick reads the same state): what the same Python
     costs when no physics step runs between two ticks.

@@ -12,12 +12,11 @@ torch.set_num_threads(1)
 
 # Seconds per file in one run of the suite on 2 cores (python -m pytest -n auto
 # --durations=0, summed per file); every file not named here takes under 15 s.
-LONGEST_FIRST = ("test_train.py",          # 151 s
-                 "test_labs.py",           # 114 s
-                 "test_lab_exercises.py",  # 101 s
-                 "test_cluster.py",        # 71 s
-                 "test_run_folder.py",     # 63 s
-                 "test_evaluate.py")       # 52 s
+LONGEST_FIRST = ("test_labs.py",           # 110 s
+                 "test_lab_exercises.py",  # 73 s
+                 "test_cluster.py",        # 70 s
+                 "test_train.py",          # 51 s
+                 "test_run_folder.py")     # 29 s
 
 
 def pytest_collection_modifyitems(items):

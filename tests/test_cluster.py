@@ -8,8 +8,6 @@ came back; a Ctrl-C of the driver leaves every run resumable.
 import json
 import os
 import signal
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -17,7 +15,7 @@ import torch
 
 from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, WALL_CLOCK, read_progress_csv
 from run_folder import CONFIG, check_unlocked
-from tests.test_run_folder import LONG_PENDULUM, ROOT, TINY_SAC, start_training, train, wait_for
+from tests.test_run_folder import LONG_PENDULUM, TINY_SAC, start_training, train, wait_for
 
 TWO_SEEDS = [*TINY_SAC, "--env", "Pendulum-v1", "--seeds", 0, 1, "--steps", 40]
 NAMES = [f"sac-Pendulum-v1-s{seed}" for seed in (0, 1)]
@@ -90,9 +88,7 @@ def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tm
         check_unlocked(run)
         step = torch.load(run / CHECKPOINT, weights_only=True)["step"]
         assert step > 0 and [r["step"] for r in rows(run)][-1] <= step
-        again = subprocess.run([sys.executable, "train.py", "--resume", str(run), "--steps",
-                                str(step + 50)], cwd=ROOT, capture_output=True, text=True,
-                               timeout=300)
+        again = train("--resume", run, "--steps", step + 50)
         assert again.returncode == 0, again.stderr[-3000:]
         steps = [r["step"] for r in rows(run)]
         assert steps == sorted(set(steps)) and steps[-1] == step + 50

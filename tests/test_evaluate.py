@@ -2,8 +2,6 @@
 import dataclasses
 import json
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,13 +11,11 @@ import torch
 import evaluate
 from algos import ALGOS
 from envs.laelaps_env import action_to_centres, centres_to_action
-
-ROOT = Path(__file__).resolve().parents[1]
+from tests import forked
 
 
 def run(script, *args, timeout=300):
-    return subprocess.run([sys.executable, script, *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+    return forked.run(script, *args, timeout=timeout)
 
 
 @pytest.fixture(scope="module")

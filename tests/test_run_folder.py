@@ -22,6 +22,7 @@ import torch
 
 from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
 from run_folder import UsageError, check_unlocked, make_folders
+from tests import forked
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,6 +45,15 @@ def test_the_trap_is_real_when_the_module_is_imported(booby_trapped_run):
     run, marker, env = booby_trapped_run
     subprocess.run([sys.executable, "-c", "import hook"], env=env, check=True, cwd=ROOT)
     assert marker.exists()
+
+
+def test_a_fork_will_not_stand_in_for_an_interpreter_with_another_pythonpath(booby_trapped_run):
+    # tests/forked.py runs train.py without starting an interpreter, so a PYTHONPATH would
+    # not act: the test below needs real ones, and a fork refuses to stand in for them.
+    run, marker, env = booby_trapped_run
+    with pytest.raises(ValueError, match="PYTHON"):
+        forked.run("train.py", "--resume", run, env=env)
+    assert not marker.exists()
 
 
 @pytest.mark.parametrize("command", [
@@ -73,14 +83,12 @@ LONG_PENDULUM = ["--env", "Pendulum-v1", "--steps", "100000", "--set", "eval_eve
                  "--set", "eval_episodes=1", "--set", "hidden=16,16", "--set", "update_after=10"]
 
 
-def train(*args, env=None, **kwargs):
-    return subprocess.run([sys.executable, "train.py", *map(str, args)], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=300, **kwargs)
+def train(*args, env=None):
+    return forked.run("train.py", *args, env=env)
 
 
 def start_training(*args):
-    return subprocess.Popen([sys.executable, "train.py", *map(str, args)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return forked.Forked("train.py", *args)
 
 
 def wait_for(path, proc, timeout=120):
@@ -167,7 +175,9 @@ def test_a_full_disk_stops_with_one_line_and_keeps_no_half_checkpoint(tmp_path):
         resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
 
     run = tmp_path / "run"
-    result = train(*TINY_SAC, "--steps", 20, "--out", run, preexec_fn=small_disk)
+    result = subprocess.run([sys.executable, "train.py", *map(str, TINY_SAC), "--steps", "20",
+                             "--out", str(run)], cwd=ROOT, capture_output=True, text=True,
+                            timeout=300, preexec_fn=small_disk)     # a real interpreter, limited
     assert result.returncode == 1
     assert "stopped: cannot write" in result.stderr and "Traceback" not in result.stderr
     assert not (run / CHECKPOINT).exists() and not list(run.glob("*.tmp"))

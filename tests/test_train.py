@@ -1,21 +1,18 @@
-"""train.py, run as a user runs it: in a subprocess, on small budgets."""
+"""train.py, run as a user runs it: in a process of its own (tests/forked.py), on small budgets."""
 import importlib.util
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import pytest
 import torch
 
 from algos import ddpg, ppo, sac
 from algos.common import KILL_AT_SAVE
+from tests import forked
 from train import main as train_main, parser, plan
 
-ROOT = Path(__file__).resolve().parents[1]
 ALGOS_LOGGED = {"ddpg": ddpg.LOGGED, "sac": sac.LOGGED, "ppo": ppo.LOGGED}   # the diagnostics
 # Short runs on the training ramp: a few steps, validation every 10 of them.
 TINY = {"ddpg": ["--set", "update_after=5"],
@@ -23,9 +20,8 @@ TINY = {"ddpg": ["--set", "update_after=5"],
         "ppo": ["--set", "rollout_steps=16", "--set", "minibatch_size=8", "--set", "epochs=2"]}
 
 
-def train(*args, timeout=300):
-    return subprocess.run([sys.executable, "train.py", *map(str, args)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=timeout)
+def train(*args, env=None, timeout=300):
+    return forked.run("train.py", *args, env=env, timeout=timeout)
 
 
 def tiny_run(algo, out, steps=20):
@@ -56,10 +52,9 @@ def test_a_short_run_writes_every_file(tmp_path, algo):
 
 def test_ctrl_c_saves_and_resume_continues_appending(tmp_path):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "train.py", "--algo", "ddpg", "--env", "Pendulum-v1",
-                             "--steps", "100000", "--out", str(out), "--set", "eval_every=100",
-                             "--set", "eval_episodes=1", "--set", "hidden=16,16"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = forked.Forked("train.py", "--algo", "ddpg", "--env", "Pendulum-v1", "--steps", 100000,
+                         "--out", out, "--set", "eval_every=100", "--set", "eval_episodes=1",
+                         "--set", "hidden=16,16")
     deadline = time.time() + 120
     while not (out / "checkpoint.pt").exists() and time.time() < deadline:
         time.sleep(0.2)
@@ -89,11 +84,8 @@ def test_a_kill_between_a_row_and_its_checkpoint_leaves_no_step_twice(tmp_path, 
     # The process kills itself (SIGKILL) just before its third checkpoint save: the row of
     # step 30 is written, its checkpoint is not; the resume starts from step 20's.
     out = tmp_path / "run"
-    killed = subprocess.run(
-        [sys.executable, "train.py", "--algo", algo, "--steps", "40", "--out", str(out),
-         "--set", "eval_every=10", "--set", "eval_episodes=1", *TINY[algo]],
-        cwd=ROOT, capture_output=True, text=True, timeout=300,
-        env={**os.environ, KILL_AT_SAVE: "3"})
+    killed = train("--algo", algo, "--steps", 40, "--out", out, "--set", "eval_every=10",
+                   "--set", "eval_episodes=1", *TINY[algo], env={**os.environ, KILL_AT_SAVE: "3"})
     assert killed.returncode == -signal.SIGKILL
     assert steps_logged(out) == [10, 20, 30]
     assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 20

@@ -1,0 +1,96 @@
+"""`python train.py ...` and `python evaluate.py ...` for the tests, as forks of a process
+that has done their imports once.
+
+Such a command spends 2-3 s importing torch, its compiler (torch.optim imports it at the
+first optimizer), matplotlib, gymnasium and pybullet before it does anything, and the
+tests run some sixty of them. Here multiprocessing's fork server imports all that once
+per pytest worker, and each command is a fork of it running the script's main(argv), as
+`if __name__ == "__main__"` does: a process of its own, with its pid, signals (Ctrl-C,
+SIGTERM, the KILL_AT_SAVE SIGKILL), exit status, working folder, environment, stdout and
+stderr. What it leaves out is the interpreter's start-up, and so anything that acts only
+there: the environment a command gets must not change PYTHON* variables (PYTHONPATH
+would change what can be imported); tests of that run real interpreters.
+"""
+import multiprocessing
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import matplotlib.pyplot   # noqa: F401 (imported for the forks)
+import torch._dynamo       # noqa: F401 (imported for the forks)
+
+import evaluate
+import train
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRIPTS = {"train.py": train, "evaluate.py": evaluate}
+_SERVER = multiprocessing.get_context("forkserver")
+_SERVER.set_forkserver_preload([__name__])     # the server imports this module, so all the above
+_START_ENV = {k: v for k, v in os.environ.items() if k.startswith("PYTHON")}
+
+
+def _main(script, argv, cwd, env, out, err):
+    """In the fork: the script's main(argv) in cwd with env, stdout and stderr to files."""
+    os.chdir(cwd)
+    os.environ.clear()
+    os.environ.update(env)
+    for fd, path in ((1, out), (2, err)):
+        file = os.open(path, os.O_WRONLY | os.O_TRUNC)
+        os.dup2(file, fd)
+        os.close(file)
+    sys.argv = [script, *argv]
+    sys.exit(SCRIPTS[script].main(argv))      # the exit status, as the script's last line
+
+
+class Forked:
+    """A running command, with the parts of subprocess.Popen the tests use."""
+
+    def __init__(self, script, *args, cwd=ROOT, env=None):
+        if script not in SCRIPTS:
+            raise ValueError(f"forked runs {sorted(SCRIPTS)}, not {script!r}")
+        env = dict(os.environ if env is None else env)
+        if {k: v for k, v in env.items() if k.startswith("PYTHON")} != _START_ENV:
+            raise ValueError("a fork keeps the interpreter's PYTHON* variables; run "
+                             "sys.executable for a command that changes them")
+        self._files = [tempfile.mkstemp(prefix="forked-", suffix=f".{name}")
+                       for name in ("out", "err")]
+        for fd, _ in self._files:
+            os.close(fd)
+        self._process = _SERVER.Process(target=_main, args=(
+            script, [str(a) for a in args], str(cwd), env, *(path for _, path in self._files)))
+        self._process.start()
+        self.pid = self._process.pid
+        self.returncode = None
+
+    def poll(self):
+        if self.returncode is None and not self._process.is_alive():
+            self._process.join()
+            self.returncode = self._process.exitcode
+        return self.returncode
+
+    def send_signal(self, signum):
+        os.kill(self.pid, signum)
+
+    def communicate(self, timeout=None):
+        """Wait for the end (subprocess.TimeoutExpired after timeout s, the command killed);
+        return its (stdout, stderr)."""
+        self._process.join(timeout)
+        if self._process.is_alive():
+            self._process.kill()
+            self._process.join()
+            raise subprocess.TimeoutExpired(self._process.name, timeout)
+        self.poll()
+        texts = []
+        for _, path in self._files:
+            texts.append(Path(path).read_text())
+            os.remove(path)
+        return tuple(texts)
+
+
+def run(script, *args, cwd=ROOT, env=None, timeout=300):
+    """subprocess.run([sys.executable, script, *args], capture_output=True, text=True), forked."""
+    command = Forked(script, *args, cwd=cwd, env=env)
+    out, err = command.communicate(timeout)
+    return subprocess.CompletedProcess([script, *map(str, args)], command.returncode, out, err)
