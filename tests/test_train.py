@@ -10,7 +10,7 @@ import torch
 
 from algos import ddpg, ppo, sac
 from algos.common import KILL_AT_SAVE
-from tests import forked
+from tests.test_run_folder import start_training, train
 from train import main as train_main, parser, plan
 
 ALGOS_LOGGED = {"ddpg": ddpg.LOGGED, "sac": sac.LOGGED, "ppo": ppo.LOGGED}   # the diagnostics
@@ -18,10 +18,6 @@ ALGOS_LOGGED = {"ddpg": ddpg.LOGGED, "sac": sac.LOGGED, "ppo": ppo.LOGGED}   # t
 TINY = {"ddpg": ["--set", "update_after=5"],
         "sac": ["--set", "update_after=5"],
         "ppo": ["--set", "rollout_steps=16", "--set", "minibatch_size=8", "--set", "epochs=2"]}
-
-
-def train(*args, env=None, timeout=300):
-    return forked.run("train.py", *args, env=env, timeout=timeout)
 
 
 def tiny_run(algo, out, steps=20):
@@ -52,9 +48,9 @@ def test_a_short_run_writes_every_file(tmp_path, algo):
 
 def test_ctrl_c_saves_and_resume_continues_appending(tmp_path):
     out = tmp_path / "run"
-    proc = forked.Forked("train.py", "--algo", "ddpg", "--env", "Pendulum-v1", "--steps", 100000,
-                         "--out", out, "--set", "eval_every=100", "--set", "eval_episodes=1",
-                         "--set", "hidden=16,16")
+    proc = start_training("--algo", "ddpg", "--env", "Pendulum-v1", "--steps", 100000, "--out", out,
+                          "--set", "eval_every=100", "--set", "eval_episodes=1",
+                          "--set", "hidden=16,16")
     deadline = time.time() + 120
     while not (out / "checkpoint.pt").exists() and time.time() < deadline:
         time.sleep(0.2)
