@@ -5,7 +5,11 @@ can go below it. Printed for Laelaps.run (the fast loop the env uses) and for it
 readable twin (one tick() per row, the numpy control()), interleaved in rounds so that
 the machine's noise hits both alike:
   - the wall time of one env.step (1 s simulated, 400 ticks) and the part of it spent
-    inside stepSimulation, and their ratio (the target: at most 1.35);
+    inside stepSimulation, and their ratio (the target: at most 1.35). The env is
+    deterministic, so each round runs the same episodes twice, in turn first: with no
+    timer at all, for the step's wall time, and with stepSimulation timed, for the time
+    inside it. The timer's own cost (a Python call and two clock reads a tick) would
+    otherwise count on the controller's side; its wall time is printed too;
   - the wall time of env.reset;
   - for the fast loop, where a tick's time goes: each PyBullet call of the loop, the
     env's termination check and the step's once-per-step work (the planner and IK for all
@@ -16,8 +20,8 @@ the machine's noise hits both alike:
   - the fast loop's calls and arithmetic alone, with stepSimulation replaced by nothing
     (the robot stands still, so every tick reads the same state): what the same Python
     costs when no physics step runs between two ticks.
-The timer around stepSimulation adds two perf_counter calls a tick; they count on the
-controller's side of the ratio.
+In the breakdown, the time outside stepSimulation is the untimed step's, less the time
+inside it.
 
 Usage, from the repository root: python -m benchmarks.bench_floor [--rounds 5] [--steps 20]
 """
@@ -45,10 +49,11 @@ def timed(name, function):
     return call
 
 
-def time_only(names):
-    """Timers on stepSimulation and the PyBullet calls in names, the plain calls elsewhere."""
+def time_only(names, step_timer=True):
+    """Timers on the PyBullet calls in names and (unless step_timer is False) on
+    stepSimulation, the plain calls elsewhere."""
     for name in TIMED_CALLS:
-        timer = name == "stepSimulation" or name in names
+        timer = (name == "stepSimulation" and step_timer) or name in names
         setattr(pybullet, name, timed(name, ORIGINALS[name]) if timer else ORIGINALS[name])
 
 
@@ -144,11 +149,17 @@ def main():
     results = {name: [] for name in envs}
     parts = {name: [] for name in list(SPENT)[1:]}
     for r in range(args.rounds):
-        time_only(())
         for name, env in envs.items():
-            wall, spent, ticks, reset = measure(env, args.steps, seed=1000 * r)
-            results[name].append((wall / args.steps, spent["stepSimulation"] / args.steps, reset,
-                                  (wall - spent["stepSimulation"]) / ticks, ticks / args.steps))
+            passes = {}
+            for step_timer in (False, True) if r % 2 == 0 else (True, False):  # each first in turn
+                time_only((), step_timer)
+                passes[step_timer] = measure(env, args.steps, seed=1000 * r)
+            (wall, _, plain_ticks, reset), (timed_wall, spent, ticks, _) = passes[False], passes[True]
+            if plain_ticks != ticks:
+                raise RuntimeError("the passes with and without the timer ran different episodes")
+            inside = spent["stepSimulation"]
+            results[name].append((wall / args.steps, timed_wall / args.steps, inside / args.steps,
+                                  reset, (wall - inside) / ticks, ticks / args.steps))
         for name in parts:                          # one timer at a time, the same episodes
             time_only((name,))
             env = step_ends_env if name == "once-per-step work" else breakdown_env
@@ -156,20 +167,20 @@ def main():
             parts[name].append(spent[name] / ticks)
     time_only(())
     print(f"training ramp, random actions, {args.rounds} rounds x {args.steps} steps each; medians")
-    print("loop                        step [ms]  inside stepSimulation [ms]  step / inside"
-          "  reset [ms]")
+    print("loop                        step [ms]  with the timer [ms]  inside stepSimulation [ms]"
+          "  step / inside  reset [ms]")
     for name, rows in results.items():
-        wall, inside, reset, _, _ = np.median(np.array(rows), axis=0)
-        print(f"{name:26s}  {wall * 1e3:9.2f}  {inside * 1e3:26.2f}  {wall / inside:13.2f}"
-              f"  {reset * 1e3:10.2f}")
+        wall, timed_wall, inside, reset, _, _ = np.median(np.array(rows), axis=0)
+        print(f"{name:26s}  {wall * 1e3:9.2f}  {timed_wall * 1e3:19.2f}  {inside * 1e3:26.2f}"
+              f"  {wall / inside:13.3f}  {reset * 1e3:10.2f}")
     fast = np.median(np.array(results["fast (Laelaps.run)"]), axis=0)
-    outside, ticks = fast[3], fast[4]
+    outside, ticks = fast[4], fast[5]
     print(f"\nthe fast loop's time outside stepSimulation, per tick ({ticks:.0f} ticks a step):")
     for name, values in parts.items():
         print(f"  {name:26s} {np.median(values) * 1e6:6.2f} us")
     rest = outside - sum(np.median(values) for values in parts.values())
     print(f"  {'the rest':26s} {rest * 1e6:6.2f} us  (the controller's arithmetic, the loop)")
-    print(f"  {'all':26s} {outside * 1e6:6.2f} us, against {fast[1] / ticks * 1e6:.2f} us inside")
+    print(f"  {'all':26s} {outside * 1e6:6.2f} us, against {fast[2] / ticks * 1e6:.2f} us inside")
     print(f"the same loop with stepSimulation doing nothing: "
           f"{without_physics(breakdown_env) * 1e6:.2f} us a tick")
     for env in (*envs.values(), breakdown_env, step_ends_env):
