@@ -3,14 +3,13 @@ import importlib.util
 import json
 import os
 import signal
-import time
 
 import pytest
 import torch
 
 from algos import ddpg, ppo, sac
 from algos.common import KILL_AT_SAVE
-from tests.test_run_folder import start_training, train
+from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
 
 ALGOS_LOGGED = {"ddpg": ddpg.LOGGED, "sac": sac.LOGGED, "ppo": ppo.LOGGED}   # the diagnostics
@@ -51,9 +50,7 @@ def test_ctrl_c_saves_and_resume_continues_appending(tmp_path):
     proc = start_training("--algo", "ddpg", "--env", "Pendulum-v1", "--steps", 100000, "--out", out,
                           "--set", "eval_every=100", "--set", "eval_episodes=1",
                           "--set", "hidden=16,16")
-    deadline = time.time() + 120
-    while not (out / "checkpoint.pt").exists() and time.time() < deadline:
-        time.sleep(0.2)
+    wait_for(out / "checkpoint.pt", proc)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
