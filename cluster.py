@@ -36,6 +36,7 @@ from pathlib import Path
 
 import ray
 
+import numerics
 import run_folder
 import train
 from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, STOP_SIGNALS
@@ -136,9 +137,12 @@ def connect(address, out_dirs, cpus_per_run):
     with this repository's code shipped to the workers; UsageError if it cannot."""
     excludes = NOT_SHIPPED + [str(Path(d).resolve().relative_to(ROOT)) for d in out_dirs
                               if Path(d).resolve().is_relative_to(ROOT)]
+    # The workers compute in the driver's numerics (numerics.py): their processes start
+    # with its settings, before they load numpy or torch.
     runtime_env = {"working_dir": str(ROOT), "excludes": excludes,
-                   "env_vars": {var: str(cpus_per_run) for var in
-                                ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")}}
+                   "env_vars": {**{var: str(cpus_per_run) for var in
+                                   ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")},
+                                **numerics.child_env()}}
     # Ray warns at every start that it leaves out .git and __pycache__, which is wanted.
     logging.getLogger("ray._private.runtime_env.working_dir").setLevel(logging.ERROR)
     try:

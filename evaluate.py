@@ -29,6 +29,11 @@ import sys
 from collections import defaultdict
 from pathlib import Path
 
+import numerics
+
+# First of all: how torch, MKL and numpy compute is set before they load (numerics.py).
+numerics.configure(native=__name__ == "__main__" and "--native" in sys.argv[1:])
+
 import gymnasium as gym
 import numpy as np
 import torch
@@ -379,6 +384,9 @@ def parser():
     p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
     p.add_argument("--export-policy", metavar="FILE.pt",
                    help="write the run's deterministic policy alone (weights only, under 1 MB)")
+    p.add_argument("--native", action="store_true",
+                   help="compute with this CPU's fastest kernels (default: portable numerics, "
+                        "the same on every x86-64 CPU with AVX2; docs/performance.md)")
     return p
 
 
@@ -414,6 +422,8 @@ FIG5A_REFERENCES = {
 def check_args(args):
     """Every check that needs no rollout, before any: UsageError naming the input."""
     figures = [name for name in FIGURES if getattr(args, name)]
+    if args.native and numerics.mode() != "native":
+        raise UsageError(numerics.TOO_LATE)
     if args.episodes <= 0:
         raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.seed < 0:

@@ -28,6 +28,11 @@ import time
 from importlib.metadata import version
 from pathlib import Path
 
+import numerics
+
+# First of all: how torch, MKL and numpy compute is set before they load (numerics.py).
+numerics.configure(native=__name__ == "__main__" and "--native" in sys.argv[1:])
+
 import gymnasium as gym
 import torch
 
@@ -103,6 +108,7 @@ def run_settings(algo, env_id, cfg):
         commit = "unknown"
     return {"algo": algo, "env": env_id, "config": dataclasses.asdict(cfg),
             "versions": {name: version(name) for name in ("torch", "pybullet", "gymnasium", "numpy")},
+            "numerics": numerics.record(),
             "python": sys.version.split()[0], "git_commit": commit,
             "command": " ".join(sys.argv)}
 
@@ -303,6 +309,11 @@ def parser():
     p.add_argument("--tensorboard", action="store_true",
                    help="also write each validation row to RUN/tensorboard/ for TensorBoard "
                         "(needs the optional tensorboard package; progress.csv stays the record)")
+    p.add_argument("--native", action="store_true",
+                   help="compute with this CPU's fastest kernels: faster, but the numbers then "
+                        "hold only on CPUs like this one (default: portable numerics, the same "
+                        "on every x86-64 CPU with AVX2; also LAELAPS_NUMERICS=native; "
+                        "docs/performance.md)")
     p.add_argument("--resume", metavar="RUN_DIR", nargs="+",
                    help="continue runs from their last checkpoints (with --workers, in parallel); "
                         "a run that never started begins at step 0, a complete one is skipped; "
@@ -311,7 +322,8 @@ def parser():
 
 
 # Everything else is in config.json. (--tensorboard only adds an output.)
-RESUME_TAKES = ("resume", "steps", "workers", "algo", "tensorboard", "ray", "cpus_per_run")
+RESUME_TAKES = ("resume", "steps", "workers", "algo", "tensorboard", "ray", "cpus_per_run",
+                "native")
 
 
 def check_resume_options(args):
@@ -346,6 +358,7 @@ def resume_job(run_dir, algo, steps):
         raise UsageError(f"cannot resume {run_dir}: {err}") from None
     if algo and algo != [settings["algo"]]:
         raise UsageError(f"--algo {' '.join(algo)} but {run_dir} is a {settings['algo']} run")
+    check_same_numerics(run_dir, settings)
     run_folder.check_unlocked(run_dir)
     started = (run_dir / CHECKPOINT).exists()
     try:
@@ -371,6 +384,22 @@ def resume_job(run_dir, algo, steps):
         return None
     settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
     return (settings["algo"], settings["env"], cfg, run_dir, started), settings
+
+
+def check_same_numerics(run_dir, settings):
+    """A resumed run goes on computing as it began (numerics.py); a run made before
+    config.json recorded it was made natively."""
+    record = settings.get("numerics")
+    made = record.get("mode") if isinstance(record, dict) else "native"
+    if made not in numerics.MODES:
+        raise UsageError(f"cannot resume {run_dir}: {CONFIG} gives numerics mode {made!r}, "
+                         "not portable or native")
+    if made != numerics.mode():
+        when = "" if isinstance(record, dict) else " (it was made before runs recorded it)"
+        how = ("with --native" if made == "native"
+               else "in portable numerics (no --native, no LAELAPS_NUMERICS=native)")
+        raise UsageError(f"{run_dir} was trained with {made} numerics{when}: resume it {how}, "
+                         "so that it goes on computing as it began")
 
 
 def sweep_values(sweep, algo):
@@ -417,6 +446,10 @@ def check_where(args):
                          "not both")
     if args.cpus_per_run is not None and args.cpus_per_run <= 0:
         raise UsageError(f"--cpus-per-run must be positive, got {args.cpus_per_run}")
+    if (args.cpus_per_run or 1) > 1 and numerics.mode() == "portable":
+        raise UsageError(f"--cpus-per-run {args.cpus_per_run}: portable numerics compute on one "
+                         "thread, so that a run gives the same numbers everywhere; add --native "
+                         "to give each run more")
     if args.tensorboard:
         raise UsageError("--tensorboard writes on the worker's disk, which --ray does not bring "
                          "back; progress.csv holds every row")
@@ -435,6 +468,8 @@ def resume_command(args, jobs):
 def plan(args):
     """Check everything and return (jobs, settings of the new runs to write); raises
     UsageError before anything is written."""
+    if args.native and numerics.mode() != "native":
+        raise UsageError(numerics.TOO_LATE)
     check_where(args)
     if args.steps is not None and args.steps <= 0:
         raise UsageError(f"--steps must be positive, got {args.steps}")

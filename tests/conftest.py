@@ -1,11 +1,17 @@
-"""One torch thread for every test: the networks here are small, where a second thread
-costs more than it gains, and the suite must leave the machine's other core alone.
+"""The tests compute in portable numerics, the commands' default (numerics.py), so that a
+number they assert is the same on every CPU; and on one torch thread: the networks here are
+small, where a second thread costs more than it gains, and the suite must leave the
+machine's other core alone.
 
 And the longest test files first. With -n, xdist hands whole files (--dist loadfile) to
 whichever worker is free, in the order of the collection (--no-loadscope-reorder, in
 pyproject.toml). Started last, a file of two minutes leaves one worker running it alone
 at the end; started first, the short files fill in around it.
 """
+import numerics
+
+numerics.configure()      # before numpy and torch load: LAELAPS_NUMERICS=native to compare
+
 import torch
 
 torch.set_num_threads(1)

@@ -22,13 +22,17 @@ import matplotlib.pyplot   # noqa: F401 (imported for the forks)
 import torch._dynamo       # noqa: F401 (imported for the forks)
 
 import evaluate
+import numerics
 import train
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPTS = {"train.py": train, "evaluate.py": evaluate}
 _SERVER = multiprocessing.get_context("forkserver")
 _SERVER.set_forkserver_preload([__name__])     # the server imports this module, so all the above
-_START_ENV = {k: v for k, v in os.environ.items() if k.startswith("PYTHON")}
+# What acts only as an interpreter starts or as a library loads: PYTHON* variables, and the
+# numerics settings (numerics.py), which the fork server's torch and numpy were loaded with.
+_AT_START = tuple(["PYTHON", numerics.VARIABLE, *numerics.PORTABLE])
+_START_ENV = {k: v for k, v in os.environ.items() if k.startswith(_AT_START)}
 
 
 def _main(script, argv, cwd, env, out, err):
@@ -51,9 +55,9 @@ class Forked:
         if script not in SCRIPTS:
             raise ValueError(f"forked runs {sorted(SCRIPTS)}, not {script!r}")
         env = dict(os.environ if env is None else env)
-        if {k: v for k, v in env.items() if k.startswith("PYTHON")} != _START_ENV:
-            raise ValueError("a fork keeps the interpreter's PYTHON* variables; run "
-                             "sys.executable for a command that changes them")
+        if {k: v for k, v in env.items() if k.startswith(_AT_START)} != _START_ENV:
+            raise ValueError("a fork keeps the interpreter's PYTHON* variables and its "
+                             "numerics; run sys.executable for a command that changes them")
         self._files = [tempfile.mkstemp(prefix="forked-", suffix=f".{name}")
                        for name in ("out", "err")]
         for fd, _ in self._files:

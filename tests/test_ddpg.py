@@ -97,6 +97,8 @@ def test_one_update_trains_the_networks_and_moves_the_targets_by_tau_only():
     assert any(not torch.equal(c0, c1) for c0, c1 in zip(critic_before, agent.critic.parameters()))
 
 
+# The final return of seeds 0-4 under five kernel settings (docs/performance.md,
+# "Numerics"): -5.1 to -12.8, against the -25 it must beat.
 def test_ddpg_learns_the_toy_task():
     rows = train(PointToOrigin, DDPGConfig(total_steps=2000, eval_every=500, **SMALL))
     assert rows[-1]["eval_return"] > -25.0          # random policy: about -60, zero: -45

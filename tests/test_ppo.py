@@ -91,9 +91,15 @@ def test_the_rollout_is_discarded_after_an_update():
     assert stats["kl"] >= 0.0
 
 
+# With the paper's 30 epochs at lr_pi 1e-3, PPO is erratic on this task: two seeds in five
+# fall back to -37 or worse by 6000 steps, and which ones depends on the CPU's rounding
+# (docs/performance.md, "Numerics"). Ten epochs at 3e-4 learn steadily: the median final
+# return of seeds 0-2 was -13.9 under every kernel setting tried (seeds 0-4: -5.6 to -34.5).
 def test_ppo_learns_the_toy_task():
-    rows = train(PointToOrigin, PPOConfig(total_steps=6000, eval_every=1000, eval_episodes=5))
-    assert rows[-1]["eval_return"] > -25.0          # random policy: about -60, zero: -45
+    finals = [train(PointToOrigin, PPOConfig(total_steps=6000, eval_every=1000, eval_episodes=5,
+                                             epochs=10, lr_pi=3e-4, seed=seed))[-1]["eval_return"]
+              for seed in (0, 1, 2)]
+    assert np.median(finals) > -25.0, finals        # random policy: about -60, zero: -45
 
 
 def test_same_seed_gives_identical_losses_and_returns():

@@ -184,9 +184,12 @@ def test_a_full_disk_stops_with_one_line_and_keeps_no_half_checkpoint(tmp_path):
 
 
 def test_a_diverging_run_stops_with_one_line(tmp_path):
+    # Plain SGD at learning rate 1 on Pendulum's returns of about -1000 overflows within a
+    # few updates on any CPU. (Adam at 1 diverged with some kernels and not with others.)
     result = train("--algo", "ppo", "--env", "Pendulum-v1", "--steps", 4000, "--out", tmp_path / "r",
                    "--set", "hidden=16,16", "--set", "rollout_steps=16", "--set", "minibatch_size=8",
-                   "--set", "lr_pi=1", "--set", "lr_v=1", "--set", "eval_every=1000")
+                   "--set", "lr_pi=1", "--set", "lr_v=1", "--set", "optimizer=sgd",
+                   "--set", "eval_every=1000")
     assert result.returncode == 1, result.stderr
     assert "the networks diverged" in result.stderr and "Traceback" not in result.stderr
 

@@ -135,6 +135,8 @@ def test_validation_plays_the_deterministic_action_tanh_of_the_mean():
         "one policy disagree. The paper's curves are of the deterministic policy")
 
 
+# The final return of seeds 0-4 under five kernel settings (docs/performance.md,
+# "Numerics"): -4.2 to -5.8, far from the -25 it must beat.
 def test_sac_learns_the_toy_task():
     rows = train(PointToOrigin, SACConfig(total_steps=2000, eval_every=500, **SMALL))
     assert rows[-1]["eval_return"] > -25.0          # random policy: about -60, zero: -45

@@ -3,6 +3,9 @@ import importlib.util
 import json
 import os
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -11,6 +14,8 @@ from algos import ddpg, ppo, sac
 from algos.common import KILL_AT_SAVE
 from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
+
+ROOT = Path(__file__).resolve().parents[1]
 
 ALGOS_LOGGED = {"ddpg": ddpg.LOGGED, "sac": sac.LOGGED, "ppo": ppo.LOGGED}   # the diagnostics
 # Short runs on the training ramp: a few steps, validation every 10 of them.
@@ -34,6 +39,9 @@ def test_a_short_run_writes_every_file(tmp_path, algo):
     assert settings["algo"] == algo and settings["env"] == "Laelaps-Ramp10-v0"
     assert settings["config"]["total_steps"] == 20 and settings["config"]["eval_every"] == 10
     assert set(settings["versions"]) == {"torch", "pybullet", "gymnasium", "numpy"}
+    # What computed it: the numerics mode, the CPU, torch's kernels and threads.
+    assert set(settings["numerics"]) == {"mode", "cpu", "torch_cpu_capability", "torch_threads"}
+    assert settings["numerics"]["mode"] == "portable" and settings["numerics"]["torch_threads"] == 1
     assert settings["git_commit"]
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0].startswith("step,eval_return") and len(lines) == 3      # header + 2 rows
@@ -349,3 +357,38 @@ def test_ray_is_optional_and_its_absence_is_one_line(tmp_path, capsys, monkeypat
     code, err = refused(["--algo", "sac", "--ray", "--out", tmp_path / "r"], capsys)
     assert code == 2 and "pip install -r requirements-ray.txt" in err
     assert not (tmp_path / "r").exists()
+
+
+def test_a_resume_goes_on_in_the_numerics_the_run_began_with(tmp_path):
+    # --native acts only as an interpreter starts: real ones here, not forks.
+    run = tmp_path / "run"
+    assert tiny_run("sac", run, steps=10).returncode == 0
+    assert json.loads((run / "config.json").read_text())["numerics"]["mode"] == "portable"
+    native = subprocess.run([sys.executable, "train.py", "--resume", run, "--steps", "20",
+                             "--native"], cwd=ROOT, capture_output=True, text=True)
+    assert native.returncode == 2
+    assert native.stderr.strip().splitlines()[-1] == (
+        f"error: {run} was trained with portable numerics: resume it in portable numerics "
+        "(no --native, no LAELAPS_NUMERICS=native), so that it goes on computing as it began")
+
+
+def test_a_run_made_before_runs_recorded_their_numerics_resumes_only_natively(tmp_path):
+    run = tmp_path / "run"
+    assert tiny_run("sac", run, steps=10).returncode == 0
+    settings = json.loads((run / "config.json").read_text())
+    del settings["numerics"]
+    (run / "config.json").write_text(json.dumps(settings))
+    portable = train("--resume", run, "--steps", 20)
+    assert portable.returncode == 2
+    assert "was trained with native numerics (it was made before runs recorded it): resume " \
+           "it with --native" in portable.stderr
+    native = subprocess.run([sys.executable, "train.py", "--resume", run, "--steps", "20",
+                             "--native"], cwd=ROOT, capture_output=True, text=True)
+    assert native.returncode == 0, native.stderr[-2000:]
+
+
+def test_native_in_a_process_that_already_computes_portably_is_refused(tmp_path):
+    result = train("--algo", "sac", "--native", "--out", tmp_path / "run")
+    assert result.returncode == 2 and "--native takes effect only as the command starts" \
+        in result.stderr
+    assert not (tmp_path / "run").exists()

@@ -1,0 +1,112 @@
+"""How the numbers are computed: the same on every x86-64 CPU with AVX2 (portable, the
+default), or with each CPU's fastest kernels (native).
+
+torch, MKL and numpy each choose their kernels by the CPU's instruction set when they load,
+and kernels of other widths sum in other orders: one seed then gives one run on an AVX-512
+Intel and another on an AVX2 AMD, from the first update on. Portable mode fixes every such
+choice (docs/performance.md, "Numerics: the same numbers on every CPU"):
+
+    ATEN_CPU_CAPABILITY=avx2   torch's own kernels (elementwise maths, reductions, Adam):
+                               the AVX2 build on every CPU, never the AVX-512 one.
+    MKL_CBWR=COMPATIBLE        MKL's matrix products: its one code path that gives the same
+                               bits on Intel and AMD (its AVX2 branch holds on Intel CPUs
+                               only; elsewhere MKL falls back to its own choice).
+    NPY_DISABLE_CPU_FEATURES   numpy's AVX-512 loops (SVML's float64 sin, cos and arctan2,
+                               which the gait calls on arrays): off, so that AVX-512 CPUs
+                               take the AVX2 loops, which agree with glibc's.
+    one thread                 MKL's reproducible mode and torch's parallel reductions hold
+                               only at a fixed thread count; one is what the parallel runs use.
+
+What no setting can fix: glibc's maths library, which the physics and numpy call, runs its
+FMA versions on CPUs with AVX2 and FMA and other versions elsewhere. So "every CPU" means
+every x86-64 CPU with AVX2 and FMA (Intel since 2013, AMD since 2015); ARM CPUs and GPUs
+compute with other libraries altogether.
+
+The settings are environment variables that the libraries read once, when they load. So
+every entry point (train.py, evaluate.py, benchmarks/, tests/conftest.py) imports this
+module and calls configure() before anything imports numpy or torch, and the processes
+they start (workers, Ray tasks, the tests' commands) inherit the mode.
+"""
+import os
+import platform
+import sys
+
+VARIABLE = "LAELAPS_NUMERICS"        # portable (the default) or native
+MODES = ("portable", "native")
+KERNELS = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "COMPATIBLE",
+           "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
+THREADS = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MKL_DYNAMIC": "FALSE"}
+PORTABLE = {**KERNELS, **THREADS}
+TOO_LATE = ("--native takes effect only as the command starts, before torch loads; this "
+            "process already computes in portable mode")
+
+
+def configure(native=False):
+    """Set the mode (native if asked, else $LAELAPS_NUMERICS, else portable) for this process
+    and the ones it starts; returns it. SystemExit(2) on an unknown mode. Where numpy or
+    torch loaded before the portable settings were in place (train.py imported in a
+    notebook, say), the process computes natively: the mode says so, with a warning."""
+    inherited = os.environ.get(VARIABLE, "portable")
+    mode = "native" if native else inherited
+    if mode not in MODES:
+        print(f"error: {VARIABLE}={mode!r}: expected portable or native", file=sys.stderr)
+        raise SystemExit(2)
+    os.environ[VARIABLE] = mode
+    if mode == "native":
+        # --native in a process started by a portable one: the kernel settings are that
+        # parent's, not the user's, and go. Under LAELAPS_NUMERICS=native every variable
+        # is the user's own (MKL_CBWR=COMPATIBLE, say, to compare).
+        if native and inherited == "portable":
+            for name, value in KERNELS.items():
+                if os.environ.get(name) == value:
+                    del os.environ[name]
+        return mode
+    if any(os.environ.get(name) != value for name, value in PORTABLE.items()):
+        loaded = [name for name in ("numpy", "torch") if name in sys.modules]
+        if loaded:
+            print(f"warning: {' and '.join(loaded)} loaded before numerics.configure(), so "
+                  "this process computes natively; import numerics first for portable "
+                  "numbers (numerics.py)", file=sys.stderr)
+            os.environ[VARIABLE] = "native"
+            return "native"
+        os.environ.update(PORTABLE)
+    return mode
+
+
+def mode():
+    """The mode this process computes in (after configure())."""
+    return os.environ.get(VARIABLE, "portable")
+
+
+def child_env():
+    """The variables a process started elsewhere (a Ray task) needs to compute like this one."""
+    return {VARIABLE: mode(), **(PORTABLE if mode() == "portable" else {})}
+
+
+def environ(new_mode):
+    """The environment of a process started here that is to compute in `new_mode`."""
+    env = {**os.environ, VARIABLE: new_mode}
+    if new_mode == "portable":
+        return {**env, **PORTABLE}
+    return {name: value for name, value in env.items() if KERNELS.get(name) != value}
+
+
+def cpu_model():
+    """The CPU's model name, as the operating system gives it."""
+    try:
+        with open("/proc/cpuinfo") as info:          # Linux
+            for line in info:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def record():
+    """What computed a run's numbers, for its config.json: the mode, the CPU, the kernels
+    torch dispatches to (its CPU capability) and its threads."""
+    import torch
+    return {"mode": mode(), "cpu": cpu_model(),
+            "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
+            "torch_threads": torch.get_num_threads()}
