@@ -24,7 +24,9 @@ import argparse
 import dataclasses
 import io
 import json
+import os
 import pickle
+import signal
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -42,8 +44,8 @@ import envs
 import plots
 import run_folder
 from algos import ALGOS
-from algos.common import (CHECKPOINT, config_from_dict, episode, load_checkpoint, load_states,
-                          to_env_action)
+from algos.common import (CHECKPOINT, MiB, check_memory, episode, load_checkpoint, load_states,
+                          read_data, to_env_action)
 from envs.baselines import yaw_feedback
 from run_folder import UsageError, read_settings
 
@@ -80,12 +82,17 @@ def load_agent(source, env_id=None):
             cfg = settings["config"]
             state = {"agent": settings.pop("policy")}
         else:
+            # The agent is config.json's; its checkpoint must be of that run (a copied-in
+            # checkpoint of another run would roll out, or export, foreign weights).
             state = load_checkpoint(source / CHECKPOINT, algo)
-            recorded = state.get("config")
-            cfg = config_from_dict(ALGOS[algo][0], {**recorded, "device": "cpu"}
-                                   if isinstance(recorded, dict) else recorded)
-        agent = agent_class(trained_on.observation_space.shape[0],
-                            trained_on.action_space.shape[0], cfg)
+            cfg, recorded = settings["config"], state.get("config")
+            if not run_folder.same_run(dataclasses.asdict(cfg), isinstance(recorded, dict)
+                                       and {**recorded, "device": "cpu"}):
+                raise ValueError(f"its {CHECKPOINT} is not of the run that its config.json "
+                                 "describes")
+        dims = trained_on.observation_space.shape[0], trained_on.action_space.shape[0]
+        check_memory(cfg, *dims)                 # a file of 6 kB may ask for terabytes
+        agent = agent_class(*dims, cfg)
         parts = PolicyParts(agent) if exported else agent
         load_states(state, {"agent": parts})
     except (OSError, ValueError) as err:
@@ -113,6 +120,7 @@ class PolicyParts:
 
 
 POLICY_FILE = "laelaps-policy"          # the kind a policy file says it is
+POLICY_LIMIT = 64 * MiB                 # the paper's sizes: under 1 MB
 
 
 def export_policy(run_dir, path):
@@ -133,7 +141,8 @@ def read_policy_file(path):
     """The settings of a policy file, checked as a run's config.json is, with its weights
     under "policy"; loaded with weights_only, so it can hold no code."""
     try:
-        data = torch.load(path, map_location="cpu", weights_only=True)
+        data = torch.load(io.BytesIO(read_data(path, POLICY_LIMIT)), map_location="cpu",
+                          weights_only=True)
         if not (isinstance(data, dict) and data.get("kind") == POLICY_FILE):
             raise ValueError("it is not a policy file (python evaluate.py RUN --export-policy "
                              "writes one)")
@@ -227,7 +236,10 @@ def write_video(frames, path):
     """
     from PIL import Image
     images = [Image.fromarray(frame) for frame in frames]
-    images[0].save(path, save_all=True, append_images=images[1:], duration=100, loop=0)
+    gif = io.BytesIO()
+    images[0].save(gif, format="GIF", save_all=True, append_images=images[1:], duration=100,
+                   loop=0)
+    run_folder.write_atomically(path, gif.getvalue())   # never half a file, even at Ctrl-C
 
 
 # --- Figures ---------------------------------------------------------------------------------
@@ -433,10 +445,17 @@ def check_args(args):
     if args.video and Path(args.video).suffix.lower() != ".gif":
         raise UsageError(f"--video {args.video}: videos are written as animated GIFs; "
                          "name the file .gif")
-    for option, path in (("--video", args.video), ("--fig4", args.fig4), ("--fig5a", args.fig5a),
-                         ("--fig5b", args.fig5b), ("--fig6", args.fig6 and f"{args.fig6}a.png")):
-        if path:
-            run_folder.check_writable(path, option)
+    outputs = [(option, path) for option, path in (
+        ("--video", args.video), ("--fig4", args.fig4), ("--fig5a", args.fig5a),
+        ("--fig5b", args.fig5b), ("--fig6", args.fig6 and f"{args.fig6}a.png"),
+        ("--fig6", args.fig6 and f"{args.fig6}b.png")) if path]
+    for option, path in outputs:
+        run_folder.check_writable(path, option)
+    paths = [os.path.realpath(path) for _, path in outputs]
+    if len(set(paths)) < len(paths):
+        raise UsageError("two outputs of this command name the same file: "
+                         + " and ".join(f"{o} {p}" for o, p in outputs
+                                        if paths.count(os.path.realpath(p)) > 1))
     if args.export_policy:
         if Path(args.export_policy).suffix != ".pt":
             raise UsageError(f"--export-policy {args.export_policy}: name the file .pt")
@@ -469,15 +488,20 @@ def check_args(args):
                 raise UsageError(f"{run_dir} holds a policy, not a run's validations: the "
                                  "learning curves need run folders")
             continue
-        if not (Path(run_dir) / "config.json").is_file():
+        if not os.path.lexists(Path(run_dir) / "config.json"):     # its kind: read_settings
             raise UsageError(f"{run_dir} is not a run folder (no config.json)")
         read_settings(run_dir, device="cpu")
         if args.summary or args.fig4 or args.fig5a:
             run_folder.read_progress(run_dir)
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt("SIGTERM")
+
+
 def main(argv=None):
     args = parser().parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate)     # SIGTERM ends it as Ctrl-C does
     try:
         check_args(args)
         if args.interactive:
@@ -520,8 +544,14 @@ def main(argv=None):
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as stop:
+        name = stop.args[0] if stop.args else "SIGINT"
+        print(f"\ninterrupted ({name}); every file written is whole", file=sys.stderr)
+        return 128 + signal.Signals[name].value
+    finally:
+        signal.signal(signal.SIGTERM, previous)
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_folder.as_command(main))

@@ -3,6 +3,7 @@
 Every function takes plain data (rows of progress.csv, arrays from a rollout) and writes
 one PNG, so a figure can be redrawn without retraining.
 """
+import io
 import math
 from pathlib import Path
 
@@ -12,6 +13,7 @@ matplotlib.use("Agg")               # headless: files only, no window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+import run_folder  # noqa: E402
 from algos.common import PROGRESS, read_progress_csv  # noqa: E402
 from robot.params import MAX_TORQUE  # noqa: E402   (the limit drawn on Fig. 6b)
 
@@ -73,8 +75,10 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=100)
     plt.close(fig)
+    run_folder.write_atomically(path, png.getvalue())   # never half a file, even at Ctrl-C
 
 
 def learning_curves(groups, path, title="Validation return", references=None, marks=None,

@@ -10,24 +10,46 @@ time trains it; a kill at any moment leaves it resumable; and everything read fr
 untrusted input, checked against what train.py can have written: a shared folder can
 never run code or crash a command with a traceback.
 """
+import errno
 import fcntl
 import json
 import os
 import socket
+import stat
+import sys
 from contextlib import contextmanager
 from pathlib import Path
 
 import envs
 from algos import ALGOS
-from algos.common import CHECKPOINT, PROGRESS, config_from_dict, read_progress_csv
+from algos.common import CHECKPOINT, PROGRESS, MiB, config_from_dict, read_data, read_progress_csv
 
 CONFIG = "config.json"
+CONFIG_LIMIT = MiB                # train.py writes about 3 kB
 LOCK = ".lock"
 NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
 
 
 class UsageError(Exception):
     """Bad input, found before any work starts: printed as one line, exit status 2."""
+
+
+DEBUG = "LAELAPS_DEBUG"           # =1: an unexpected error shows its traceback
+
+
+def as_command(main):
+    """main()'s exit status, as the commands run it: no input reaches the user as a
+    traceback. An exception that still escapes is a bug, printed as one line that names
+    it, exit status 1."""
+    try:
+        return main()
+    except Exception as err:
+        if os.environ.get(DEBUG):
+            raise
+        print(f"error: unexpected {type(err).__name__}: {' '.join(str(err).split())[:300]}; "
+              f"this is a bug, please report it with the command ({DEBUG}=1 shows where it "
+              "happened)", file=sys.stderr)
+        return 1
 
 
 # --- Reading: untrusted input -------------------------------------------------------------
@@ -38,9 +60,12 @@ def read_settings(run_dir, device=None):
     `device` replaces the recorded one (a run trained on a GPU, evaluated on a CPU)."""
     path = Path(run_dir) / CONFIG
     try:
-        return checked_settings(json.loads(path.read_text()), device)
+        return checked_settings(json.loads(read_data(path, CONFIG_LIMIT)), device)
     except (OSError, ValueError) as err:       # json's errors are ValueErrors too
         raise UsageError(f"cannot read {path}: {err}") from None
+    except RecursionError:                     # [[[[...]]]]: JSON nested past Python's stack
+        raise UsageError(f"cannot read {path}: it is nested deeper than a config.json can "
+                         "be") from None
 
 
 def checked_settings(settings, device=None):
@@ -55,6 +80,14 @@ def checked_settings(settings, device=None):
     if device is not None and isinstance(config, dict):
         config = {**config, "device": device}
     return {**settings, "config": config_from_dict(ALGOS[settings["algo"]][0], config)}
+
+
+def same_run(config, other):
+    """Whether two configs (dicts: config.json's, a checkpoint's) are of one run: equal but
+    for total_steps, which a resume may raise."""
+    def as_text(c):                     # JSON: a tuple and the list it was saved as agree
+        return json.dumps({**c, "total_steps": None}, sort_keys=True)
+    return isinstance(other, dict) and as_text(config) == as_text(other)
 
 
 def read_progress(run_dir):
@@ -96,7 +129,18 @@ def check_unlocked(run_dir):
 
 
 def _lock(run_dir):
-    fd = os.open(Path(run_dir) / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
+    # Trap: a shared folder's .lock may be a link to any file of the reader's, which
+    # writing the holder's name would truncate; or a FIFO. Never followed, only a file.
+    path = Path(run_dir) / LOCK
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+    except OSError as err:
+        what = "is a link" if err.errno == errno.ELOOP else f"cannot be opened ({err.strerror})"
+        raise UsageError(f"{path} {what}: a run folder's lock is a plain file; remove it "
+                         "if no process trains the run") from None
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise UsageError(f"{path} is not a plain file: remove it if no process trains the run")
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
@@ -169,15 +213,35 @@ def write_atomically(path, data):
         raise UsageError(f"cannot write {path}: {err.strerror}") from None
 
 
+RUNS_OWN = (CONFIG, PROGRESS, CHECKPOINT, LOCK)
+
+
 def check_writable(path, option):
-    """UsageError unless a file can be written at `path` (checked before a rollout or a
-    figure's work, not after it)."""
+    """UsageError unless a new file can be written at `path`, checked before a rollout or a
+    figure's work, not after it: never a run folder's own file (a typo must not replace a
+    run's checkpoint), never through a link, never over a file that is not a plain,
+    writable one."""
     path = Path(path)
     if len(os.fsencode(path.name)) > NAME_MAX:
         raise UsageError(f"{option} {path}: the name is longer than {NAME_MAX} bytes")
-    if path.is_dir():
+    try:
+        info = os.lstat(path)
+    except FileNotFoundError:
+        info = None
+    except OSError as err:                   # a path too long, a folder one may not enter
+        raise UsageError(f"{option} {path}: {err.strerror}") from None
+    if info is not None and stat.S_ISDIR(info.st_mode):
         raise UsageError(f"{option} {path}: is a folder, not a file name")
     if not path.parent.is_dir():
         raise UsageError(f"{option} {path}: the folder {path.parent} does not exist")
+    if path.name in RUNS_OWN and (path.parent / CONFIG).exists():
+        raise UsageError(f"{option} {path}: that is a file of the run folder {path.parent}, "
+                         "which this command never replaces; name another file")
+    if info is not None and stat.S_ISLNK(info.st_mode):
+        raise UsageError(f"{option} {path}: is a link; name a plain file")
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise UsageError(f"{option} {path}: is not a plain file")
+    if info is not None and not os.access(path, os.W_OK):
+        raise UsageError(f"{option} {path}: exists and may not be written (permission denied)")
     if not os.access(path.parent, os.W_OK):
         raise UsageError(f"{option} {path}: cannot write in {path.parent} (permission denied)")

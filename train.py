@@ -41,7 +41,7 @@ import plots
 import run_folder
 from algos import ALGOS
 from algos.common import (CHECKPOINT, PROGRESS, STOP_SIGNALS, CheckpointError, Diverged,
-                          ProgressLog, config_fields, load_checkpoint)
+                          ProgressLog, check_memory, config_fields, load_checkpoint)
 from run_folder import CONFIG, UsageError
 
 DEFAULT_ENV = "Laelaps-Ramp10-v0"
@@ -97,6 +97,7 @@ def check_env_id(env_id):
     env.close()
     if not box:
         raise UsageError(f"env {env_id!r} has action space {env.action_space}; a Box is needed")
+    return env.observation_space.shape[0], env.action_space.shape[0]
 
 
 def run_settings(algo, env_id, cfg):
@@ -193,25 +194,28 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
     try:
         train_fn(lambda: gym.make(env_id), cfg, run_dir=run_dir, resume=resume, progress=progress)
     except KeyboardInterrupt as stop:
+        # A second signal may have cut the save short: say what is on disk, not what was meant.
         name = stop.args[0] if stop.args else "SIGINT"
-        print(f"\ninterrupted ({name}): checkpoint saved in {shown}\nresume with: "
-              f"python train.py --resume {shown}", file=sys.stderr)
+        print(f"\ninterrupted ({name}): {kept_checkpoint(run_dir, algo)} is kept in {shown}\n"
+              f"resume with: python train.py --resume {shown}", file=sys.stderr)
         return 128 + signal.Signals[name].value
     except CheckpointError as err:
         print(f"error: cannot resume {shown}: {err}", file=sys.stderr)
         return 2
     except (Diverged, OSError) as err:
-        kept = (f"the checkpoint of step {load_checkpoint(run_dir / CHECKPOINT, algo)['step']}"
-                if (run_dir / CHECKPOINT).exists() else "no checkpoint")
-        print(f"\nerror: {algo} run {shown} stopped: {err}; {kept} is kept", file=sys.stderr)
+        print(f"\nerror: {algo} run {shown} stopped: {err}; {kept_checkpoint(run_dir, algo)} "
+              "is kept", file=sys.stderr)
         return 1
     finally:
         if writer is not None:
             writer.close()
         rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
         if rows:
-            plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
-                                  title=f"{algo} on {env_id}, seed {cfg.seed}")
+            try:
+                plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
+                                      title=f"{algo} on {env_id}, seed {cfg.seed}")
+            except KeyboardInterrupt:       # one more Ctrl-C: no figure, the run is whole
+                pass
     best = max(rows, key=lambda r: r["eval_return"])
     if interactive:
         print(file=sys.stderr)
@@ -220,6 +224,14 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
           f"wall time {time.time() - t0:.0f} s\nfiles: {shown}/ (config.json, progress.csv, "
           f"{CHECKPOINT}, learning_curve.png)")
     return 0
+
+
+def kept_checkpoint(run_dir, algo):
+    """What a stopped run has on disk, for its last message."""
+    try:
+        return f"the checkpoint of step {load_checkpoint(run_dir / CHECKPOINT, algo)['step']}"
+    except (OSError, ValueError):
+        return "no checkpoint (a resume starts it at step 0)"
 
 
 def worker(algo, env_id, cfg, run_dir, resume, tensorboard):
@@ -337,13 +349,6 @@ def check_resume_options(args):
                          f"{', '.join(given)}, or start a new run")
 
 
-def same_run(config, other):
-    """Whether two configs (dicts) are of one run: equal but for total_steps."""
-    def as_text(c):                     # JSON: a tuple and the list it was saved as agree
-        return json.dumps({**c, "total_steps": None}, sort_keys=True)
-    return isinstance(other, dict) and as_text(config) == as_text(other)
-
-
 def resume_job(run_dir, algo, steps):
     """(job, settings to record) that continue run_dir, or None when it is already complete.
 
@@ -365,7 +370,8 @@ def resume_job(run_dir, algo, steps):
         rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
         state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"]) if started else {"step": 0}
         if started and not (isinstance(state.get("step"), int)
-                            and same_run(dataclasses.asdict(settings["config"]), state.get("config"))):
+                            and run_folder.same_run(dataclasses.asdict(settings["config"]),
+                                                     state.get("config"))):
             raise ValueError(f"the checkpoint {run_dir / CHECKPOINT} is not of the run that "
                              f"{run_dir / CONFIG} describes")
     except (OSError, ValueError) as err:
@@ -489,7 +495,7 @@ def plan(args):
     if len(set(args.algo)) < len(args.algo):
         raise UsageError(f"--algo {' '.join(args.algo)}: an algorithm is given twice")
     env_id = args.env or DEFAULT_ENV
-    check_env_id(env_id)
+    dims = check_env_id(env_id)
     seeds = seeds_of(args)
     several = len(args.algo) > 1 or args.seeds is not None or args.sweep is not None
     if (args.set or args.sweep) and len(args.algo) > 1:
@@ -499,6 +505,10 @@ def plan(args):
         for seed, (suffix, item) in itertools.product(seeds, sweep_values(args.sweep, algo)):
             cfg = make_config(algo, args.set + ([item] if item else []),
                               {"total_steps": args.steps, "seed": seed, "device": args.device})
+            try:
+                check_memory(cfg, *dims)
+            except ValueError as err:
+                raise UsageError(f"{algo}: {err}") from None
             name = f"{algo}-{env_id}-s{cfg.seed}{suffix}"
             run_dir = Path(args.out or "runs") / name if several else Path(args.out or Path("runs") / name)
             run_folder.check_new_folder(run_dir)
@@ -534,4 +544,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(run_folder.as_command(main))

@@ -8,7 +8,9 @@ import csv
 import math
 import os
 import random
+import io
 import signal
+import stat
 import sys
 import tempfile
 import time
@@ -300,8 +302,65 @@ def validate(env, act, episodes, seed):
     return float(np.mean([r for r, _ in results])), float(np.mean([n for _, n in results]))
 
 
+# --- Reading a run's files back: untrusted data ------------------------------------------------
+MiB = 2 ** 20
+KINDS = {stat.S_IFIFO: "a FIFO", stat.S_IFCHR: "a device", stat.S_IFBLK: "a device",
+         stat.S_IFDIR: "a folder", stat.S_IFSOCK: "a socket"}
+
+
+def read_data(path, limit):
+    """The bytes of a file that a run folder or a policy file holds, read as untrusted data:
+    a regular file (a link to one is followed) of at most `limit` bytes. Trap: a FIFO would
+    block its reader for ever and a device like /dev/zero never ends, so the kind and the
+    size are checked on the opened file, before anything is read. ValueError naming what
+    the path holds instead; OSError if it cannot be opened."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)      # a FIFO opens at once, unread
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = KINDS.get(stat.S_IFMT(info.st_mode), "not a file")
+            raise ValueError(f"{path} is {kind}, not a regular file")
+        if info.st_size > limit:
+            raise ValueError(f"{path} holds {info.st_size:,} bytes, more than such a file "
+                             f"can ({limit:,})")
+        data = f.read(limit + 1)
+    if len(data) > limit:                               # it grew while being read
+        raise ValueError(f"{path} holds more than {limit:,} bytes")
+    return data
+
+
+def memory_needed(cfg, obs_dim, act_dim):
+    """Bytes a run of cfg holds at least, estimated before anything is made: its replay
+    buffer (or rollout) of float32 transitions, and up to six networks of cfg.hidden with
+    Adam's two moments each. A typo of a size (buffer_size=1000000000000) is caught here,
+    in one line, not by the allocator after the run folder is written."""
+    widths = [obs_dim + act_dim, *cfg.hidden, max(obs_dim, act_dim)]
+    params = sum((a + 1) * b for a, b in zip(widths, widths[1:]))
+    transitions = getattr(cfg, "buffer_size", 0) + getattr(cfg, "rollout_steps", 0)
+    return 4 * (6 * 3 * params + transitions * (2 * obs_dim + act_dim + 4))
+
+
+def check_memory(cfg, obs_dim, act_dim):
+    """ValueError if cfg's run would need more memory than this machine has."""
+    have = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    need = memory_needed(cfg, obs_dim, act_dim)
+    if need > have:
+        raise ValueError(f"hidden={','.join(map(str, cfg.hidden))} with "
+                         f"{getattr(cfg, 'buffer_size', getattr(cfg, 'rollout_steps', 0)):,} "
+                         f"stored transitions needs at least {need / 2**30:,.1f} GiB, more than "
+                         f"this machine's {have / 2**30:,.1f} GiB")
+
+
+def umask():
+    """The process's umask (os.umask sets it; this gives it back at once)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 # --- Logging -----------------------------------------------------------------------------------
 PROGRESS = "progress.csv"
+PROGRESS_LIMIT = 64 * MiB       # 300 bytes a row: 200,000 validations
 
 
 def read_progress_csv(path):
@@ -311,7 +370,7 @@ def read_progress_csv(path):
     out. Anything else that this module cannot have written is refused: a line with the
     wrong number of fields, a value that is not a number, steps that do not increase.
     """
-    text = Path(path).read_text()
+    text = read_data(path, PROGRESS_LIMIT).decode()
     if not text.endswith("\n"):
         text = text[:text.rfind("\n") + 1]          # drop the unfinished line
     lines = list(csv.reader(text.splitlines()))
@@ -357,10 +416,11 @@ class ProgressLog:
         if kept == 0:                 # a header alone, or nothing: the next row starts afresh
             self.path.unlink()
             return
-        text = self.path.read_text()
+        text = read_data(self.path, PROGRESS_LIMIT).decode()
         if kept == len(rows) and text.endswith("\n"):
             return
         fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=self.path.name, suffix=".tmp")
+        os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
         with os.fdopen(fd, "w", newline="") as f:
             f.write("".join(text.splitlines(keepends=True)[:1 + kept]))
         os.replace(tmp, self.path)
@@ -413,6 +473,8 @@ CHECKPOINT = "checkpoint.pt"
 
 
 KILL_AT_SAVE = "LAELAPS_KILL_AT_SAVE"    # tests: the process kills itself at the Nth save
+# tests: at the Nth save, the process sends itself two SIGINTs, the second inside the save
+INTERRUPT_AT_SAVE = "LAELAPS_INTERRUPT_AT_SAVE"
 _saves = 0
 
 
@@ -427,8 +489,12 @@ def save_checkpoint(path, state: dict):
         os.kill(os.getpid(), signal.SIGKILL)
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
     os.close(fd)
     try:
+        if os.environ.get(INTERRUPT_AT_SAVE) == str(_saves):
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
         torch.save(state, tmp)
         os.replace(tmp, path)
     except RuntimeError as err:          # torch's writer reports a failed write this way
@@ -444,13 +510,17 @@ class CheckpointError(ValueError):
     tensors that do not fit this config's agent."""
 
 
+CHECKPOINT_LIMIT = 4 * 2 ** 30      # a buffer of 10M transitions of Laelaps' sizes: 1 GB
+
+
 def load_checkpoint(path, algo):
     """Load a checkpoint of `algo`; refuses pickled objects (weights_only) and other algorithms."""
     path = Path(path)
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise FileNotFoundError(f"no checkpoint at {path}")
     try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
+        state = torch.load(io.BytesIO(read_data(path, CHECKPOINT_LIMIT)), map_location="cpu",
+                           weights_only=True)
     except Exception as err:             # truncated, corrupt, or holding arbitrary objects
         raise CheckpointError(f"cannot load checkpoint {path}: "
                               + " ".join(str(err).split())[:300]) from err

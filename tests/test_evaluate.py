@@ -258,7 +258,7 @@ UNTRUSTED = [
      "SACConfig.gamma must be a finite number"),
     (lambda run: (run / "config.json").write_text("{not json"), "cannot read"),
     (edit_checkpoint(lambda s: {**s, "config": {**s["config"], "ou_theta": 0.15}}),
-     "unknown field(s) ['ou_theta']"),
+     "its checkpoint.pt is not of the run that its config.json describes"),
     (edit_checkpoint(lambda s: {**s, "agent": {**s["agent"], "pi": {}}}),
      "the checkpoint does not fit this config's networks"),
     (edit_checkpoint(lambda s: {**s, "agent": {**s["agent"], "pi": {

@@ -20,7 +20,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
+from algos.common import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS, read_progress_csv,
+                          umask)
 from run_folder import UsageError, check_unlocked, make_folders
 from tests import forked
 
@@ -202,3 +203,118 @@ def test_a_command_that_fails_halfway_through_making_folders_leaves_none(tmp_pat
     with pytest.raises(UsageError, match="cannot write /proc/laelaps-never"):
         make_folders(files)
     assert list(tmp_path.iterdir()) == []
+
+
+# --- A run folder that someone else made: data, never a trap ------------------------------------
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """A tiny finished SAC run, shared by the tests below, which must leave it as it is."""
+    run = tmp_path_factory.mktemp("shared") / "run"
+    assert train(*TINY_SAC, "--steps", 10, "--out", run).returncode == 0
+    return run
+
+
+def test_an_output_named_as_a_runs_own_file_is_refused_and_the_run_kept(finished):
+    before = {p.name: p.read_bytes() for p in finished.iterdir()}
+    for args in (["--export-policy", finished / CHECKPOINT], ["--fig5a", finished / PROGRESS],
+                 ["--fig4", finished / "config.json"]):
+        result = forked.run("evaluate.py", finished, *args)
+        assert result.returncode == 2 and "a file of the run folder" in result.stderr, args
+    assert {p.name: p.read_bytes() for p in finished.iterdir()} == before
+
+
+def test_an_output_that_is_a_link_or_no_plain_file_is_refused_before_any_rollout(tmp_path):
+    target = tmp_path / "elsewhere.txt"
+    target.write_text("the user's own file")
+    (tmp_path / "link.gif").symlink_to(target)
+    os.mkfifo(tmp_path / "fifo.gif")
+    for path, message in ((tmp_path / "link.gif", "is a link"),
+                          (tmp_path / "fifo.gif", "not a plain file")):
+        result = forked.run("evaluate.py", "--policy", "neutral", "--video", path)
+        assert result.returncode == 2 and message in result.stderr, path
+        assert "episode" not in result.stdout            # refused before the rollout
+    assert target.read_text() == "the user's own file"
+
+
+def test_a_lock_that_is_a_link_is_never_followed(finished, tmp_path):
+    victim = tmp_path / "notes.txt"
+    victim.write_text("a file of the reader's")
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    for name in ("config.json", PROGRESS, CHECKPOINT):
+        (copy / name).write_bytes((finished / name).read_bytes())
+    (copy / ".lock").symlink_to(victim)
+    result = train("--resume", copy, "--steps", 20)
+    assert result.returncode == 2 and ".lock is a link" in result.stderr
+    assert victim.read_text() == "a file of the reader's"
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "huge"])
+def test_a_config_that_is_a_fifo_a_device_or_huge_is_refused_at_once(finished, tmp_path, kind):
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    if kind == "fifo":
+        os.mkfifo(copy / "config.json")               # reading it would wait for ever
+    elif kind == "device":
+        (copy / "config.json").symlink_to("/dev/zero")     # reading it would never end
+    else:
+        (copy / "config.json").write_text(" " * 2_000_000 + "{}")
+    for command in (("train.py", "--resume", copy), ("evaluate.py", copy)):
+        result = forked.run(*command, timeout=60)
+        assert result.returncode == 2, result.stderr
+        assert {"fifo": "is a FIFO", "device": "is a device", "huge": "bytes, more than"}[kind] \
+            in result.stderr
+
+
+def test_every_file_of_a_run_folder_follows_the_umask_the_checkpoint_too(finished):
+    modes = {p.name: p.stat().st_mode & 0o777 for p in finished.iterdir() if p.name != ".lock"}
+    assert set(modes.values()) == {0o666 & ~umask()}, modes
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_to_evaluate_ends_it_with_one_line(signum):
+    proc = subprocess.Popen([sys.executable, "evaluate.py", "--policy", "neutral", "--episodes",
+                             "1000"], cwd=ROOT, text=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    while "episode  seed" not in proc.stdout.readline():       # the rollout has begun
+        assert proc.poll() is None, proc.stderr.read()
+    proc.send_signal(signum)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum and "Traceback" not in err
+    assert err.strip().splitlines()[-1] == (f"interrupted ({signal.Signals(signum).name}); "
+                                            "every file written is whole")
+
+
+def test_a_checkpoint_of_another_run_is_refused_by_rollouts_and_export(finished, tmp_path):
+    other = tmp_path / "other"
+    assert train(*TINY_SAC, "--steps", 10, "--set", "seed=1", "--out", other).returncode == 0
+    (other / CHECKPOINT).write_bytes((finished / CHECKPOINT).read_bytes())   # seed 0's
+    for args in ([other], [other, "--export-policy", tmp_path / "p.pt"]):
+        result = forked.run("evaluate.py", *args)
+        assert result.returncode == 2
+        assert "its checkpoint.pt is not of the run that its config.json describes" in result.stderr
+    assert not (tmp_path / "p.pt").exists()
+
+
+def test_a_policy_file_that_asks_for_a_network_beyond_the_machine_is_refused(finished, tmp_path):
+    policy = tmp_path / "p.pt"
+    assert forked.run("evaluate.py", finished, "--export-policy", policy).returncode == 0
+    data = torch.load(policy, weights_only=True)
+    data["config"]["hidden"] = [10 ** 7, 10 ** 7]      # a few kB asking for terabytes
+    torch.save(data, policy)
+    result = forked.run("evaluate.py", policy)
+    assert result.returncode == 2 and "more than this machine's" in result.stderr
+
+
+@pytest.mark.parametrize("save, kept", [(1, "no checkpoint (a resume starts it at step 0)"),
+                                        (2, "the checkpoint of step 10")])
+def test_a_second_ctrl_c_inside_a_save_loses_nothing_and_says_what_is_kept(tmp_path, save, kept):
+    run = tmp_path / "run"
+    result = train(*TINY_SAC, "--steps", 30, "--out", run,
+                   env={**os.environ, INTERRUPT_AT_SAVE: str(save)})
+    assert result.returncode == 130 and "Traceback" not in result.stderr
+    assert f"interrupted (SIGINT): {kept} is kept in {run}" in result.stderr
+    assert not list(run.glob("*.tmp"))
+    resumed = train("--resume", run)
+    assert resumed.returncode == 0, resumed.stderr
+    assert steps_logged(run) == [10, 20, 30]

@@ -214,6 +214,13 @@ BAD_INPUT = {
         (["--algo", "ppo", "--set", "lam=1.5"], "PPOConfig.lam must lie in [0, 1]"),
         (["--algo", "sac", "--set", "batch_size=256", "--set", "buffer_size=100"], "must not exceed"),
     ],
+    "sizes beyond the machine": [
+        (["--algo", "sac", "--set", "buffer_size=1000000000000"], "more than this machine's"),
+        (["--algo", "ppo", "--set", "hidden=1000000,1000000"], "more than this machine's"),
+    ],
+    "numerics": [
+        (["--algo", "sac", "--ray", "--cpus-per-run", "2"], "portable numerics compute on one"),
+    ],
     "sweeps": [
         (["--algo", "sac", "--sweep", "inv_alpha"], "--sweep inv_alpha: expected field=value1,value2"),
         (["--algo", "sac", "--sweep", "inv_alpha=15,lots"], "--set inv_alpha=lots: expected a number"),
