@@ -27,6 +27,7 @@ import json
 import os
 import pickle
 import signal
+import stat
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -66,11 +67,22 @@ def load_policy(source, env_id=None):
     return (lambda o: to_env_action(agent.policy(o), space)), settings
 
 
+def is_policy_file(source):
+    """Whether `source` is a policy file (anything but a folder: read_policy_file checks
+    what it is) rather than a run folder; UsageError if it cannot be looked at."""
+    try:
+        return not stat.S_ISDIR(os.stat(source).st_mode)
+    except FileNotFoundError:
+        return False
+    except OSError as err:                  # a name too long, a folder one may not enter
+        raise UsageError(f"{source}: {err.strerror}") from None
+
+
 def load_agent(source, env_id=None):
     """(agent, settings, env_id's action space) of a run folder (its checkpoint) or a
     policy file; UsageError."""
     source = Path(source)
-    exported = source.is_file()
+    exported = is_policy_file(source)
     settings = read_policy_file(source) if exported else read_settings(source, device="cpu")
     algo = settings["algo"]
     trained_on = gym.make(settings["env"])
@@ -482,7 +494,7 @@ def check_args(args):
     if not (args.runs or args.policy or args.interactive):
         raise UsageError("give a run folder, --policy neutral|feedback, or --interactive")
     for run_dir in args.runs:
-        if Path(run_dir).is_file():
+        if is_policy_file(run_dir):
             read_policy_file(run_dir)
             if args.summary or args.fig4 or args.fig5a:
                 raise UsageError(f"{run_dir} holds a policy, not a run's validations: the "

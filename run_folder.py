@@ -94,7 +94,7 @@ def read_progress(run_dir):
     """The rows of run_dir/progress.csv as dicts of floats; UsageError if there are none
     (a run that never reached its first validation) or the file is broken."""
     path = Path(run_dir) / PROGRESS
-    if not path.is_file():
+    if not os.path.lexists(path):            # what else it may be: read_progress_csv says
         raise UsageError(f"{run_dir} has no validation yet (no {PROGRESS})")
     try:
         _, rows = read_progress_csv(path)

@@ -197,7 +197,7 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
         # A second signal may have cut the save short: say what is on disk, not what was meant.
         name = stop.args[0] if stop.args else "SIGINT"
         print(f"\ninterrupted ({name}): {kept_checkpoint(run_dir, algo)} is kept in {shown}\n"
-              f"resume with: python train.py --resume {shown}", file=sys.stderr)
+              f"resume with: python train.py --resume {shown}{native_flag()}", file=sys.stderr)
         return 128 + signal.Signals[name].value
     except CheckpointError as err:
         print(f"error: cannot resume {shown}: {err}", file=sys.stderr)
@@ -468,7 +468,13 @@ def resume_command(args, jobs):
     """The one command that resumes every run of this command where it stopped."""
     where = (f"--ray{'' if args.ray == 'local' else ' ' + args.ray}" if args.ray
              else f"--workers {args.workers or 1}")
-    return f"python train.py --resume {' '.join(str(job[3]) for job in jobs)} {where}"
+    return (f"python train.py --resume {' '.join(str(job[3]) for job in jobs)} {where}"
+            f"{native_flag()}")
+
+
+def native_flag():
+    """What a printed command needs to compute as this one does."""
+    return " --native" if numerics.mode() == "native" else ""
 
 
 def plan(args):

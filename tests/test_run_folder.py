@@ -318,3 +318,12 @@ def test_a_second_ctrl_c_inside_a_save_loses_nothing_and_says_what_is_kept(tmp_p
     resumed = train("--resume", run)
     assert resumed.returncode == 0, resumed.stderr
     assert steps_logged(run) == [10, 20, 30]
+
+
+def test_a_name_too_long_or_a_policy_that_is_a_fifo_is_one_line(tmp_path):
+    os.mkfifo(tmp_path / "policy.pt")
+    for source, message in (("a" * 300, "File name too long"), (tmp_path / "policy.pt",
+                                                                 "is a FIFO, not a regular file")):
+        result = forked.run("evaluate.py", source, timeout=60)
+        assert result.returncode == 2 and message in result.stderr
+        assert len(result.stderr.strip().splitlines()) == 1

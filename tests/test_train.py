@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 import torch
 
+import numerics
 from algos import ddpg, ppo, sac
 from algos.common import KILL_AT_SAVE
 from tests.test_run_folder import start_training, train, wait_for
@@ -39,9 +40,9 @@ def test_a_short_run_writes_every_file(tmp_path, algo):
     assert settings["algo"] == algo and settings["env"] == "Laelaps-Ramp10-v0"
     assert settings["config"]["total_steps"] == 20 and settings["config"]["eval_every"] == 10
     assert set(settings["versions"]) == {"torch", "pybullet", "gymnasium", "numpy"}
-    # What computed it: the numerics mode, the CPU, torch's kernels and threads.
+    # What computed it: the numerics mode (the suite's), the CPU, torch's kernels and threads.
     assert set(settings["numerics"]) == {"mode", "cpu", "torch_cpu_capability", "torch_threads"}
-    assert settings["numerics"]["mode"] == "portable" and settings["numerics"]["torch_threads"] == 1
+    assert settings["numerics"]["mode"] == numerics.mode()
     assert settings["git_commit"]
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0].startswith("step,eval_return") and len(lines) == 3      # header + 2 rows
@@ -218,9 +219,7 @@ BAD_INPUT = {
         (["--algo", "sac", "--set", "buffer_size=1000000000000"], "more than this machine's"),
         (["--algo", "ppo", "--set", "hidden=1000000,1000000"], "more than this machine's"),
     ],
-    "numerics": [
-        (["--algo", "sac", "--ray", "--cpus-per-run", "2"], "portable numerics compute on one"),
-    ],
+
     "sweeps": [
         (["--algo", "sac", "--sweep", "inv_alpha"], "--sweep inv_alpha: expected field=value1,value2"),
         (["--algo", "sac", "--sweep", "inv_alpha=15,lots"], "--set inv_alpha=lots: expected a number"),
@@ -366,17 +365,23 @@ def test_ray_is_optional_and_its_absence_is_one_line(tmp_path, capsys, monkeypat
     assert not (tmp_path / "r").exists()
 
 
+def resume_in(mode, run, *args):
+    """train.py --resume run in a new interpreter that computes in `mode` (--native and
+    the settings act only as an interpreter starts: not a fork)."""
+    return subprocess.run([sys.executable, "train.py", "--resume", run, "--steps", "20", *args],
+                          cwd=ROOT, capture_output=True, text=True, env=numerics.environ(mode))
+
+
 def test_a_resume_goes_on_in_the_numerics_the_run_began_with(tmp_path):
-    # --native acts only as an interpreter starts: real ones here, not forks.
     run = tmp_path / "run"
-    assert tiny_run("sac", run, steps=10).returncode == 0
-    assert json.loads((run / "config.json").read_text())["numerics"]["mode"] == "portable"
-    native = subprocess.run([sys.executable, "train.py", "--resume", run, "--steps", "20",
-                             "--native"], cwd=ROOT, capture_output=True, text=True)
-    assert native.returncode == 2
-    assert native.stderr.strip().splitlines()[-1] == (
-        f"error: {run} was trained with portable numerics: resume it in portable numerics "
-        "(no --native, no LAELAPS_NUMERICS=native), so that it goes on computing as it began")
+    assert tiny_run("sac", run, steps=10).returncode == 0          # in the suite's mode
+    made = numerics.mode()
+    assert json.loads((run / "config.json").read_text())["numerics"]["mode"] == made
+    other = resume_in("native" if made == "portable" else "portable", run)
+    assert other.returncode == 2
+    assert other.stderr.strip().splitlines()[-1].startswith(
+        f"error: {run} was trained with {made} numerics: resume it ")
+    assert resume_in(made, run).returncode == 0
 
 
 def test_a_run_made_before_runs_recorded_their_numerics_resumes_only_natively(tmp_path):
@@ -385,17 +390,25 @@ def test_a_run_made_before_runs_recorded_their_numerics_resumes_only_natively(tm
     settings = json.loads((run / "config.json").read_text())
     del settings["numerics"]
     (run / "config.json").write_text(json.dumps(settings))
-    portable = train("--resume", run, "--steps", 20)
+    portable = resume_in("portable", run)
     assert portable.returncode == 2
     assert "was trained with native numerics (it was made before runs recorded it): resume " \
            "it with --native" in portable.stderr
-    native = subprocess.run([sys.executable, "train.py", "--resume", run, "--steps", "20",
-                             "--native"], cwd=ROOT, capture_output=True, text=True)
+    native = resume_in("portable", run, "--native")          # the flag a user would add
     assert native.returncode == 0, native.stderr[-2000:]
 
 
-def test_native_in_a_process_that_already_computes_portably_is_refused(tmp_path):
-    result = train("--algo", "sac", "--native", "--out", tmp_path / "run")
-    assert result.returncode == 2 and "--native takes effect only as the command starts" \
-        in result.stderr
+def test_native_in_a_process_that_already_computes_portably_is_refused(tmp_path, capsys,
+                                                                       monkeypatch):
+    monkeypatch.setenv(numerics.VARIABLE, "portable")       # as this process computes
+    code, err = refused(["--algo", "sac", "--native", "--out", tmp_path / "run"], capsys)
+    assert code == 2 and "--native takes effect only as the command starts" in err
     assert not (tmp_path / "run").exists()
+
+
+def test_more_threads_per_ray_run_are_refused_in_portable_numerics(tmp_path, capsys,
+                                                                  monkeypatch):
+    monkeypatch.setenv(numerics.VARIABLE, "portable")
+    code, err = refused(["--algo", "sac", "--ray", "--cpus-per-run", "2", "--out",
+                         tmp_path / "run"], capsys)
+    assert code == 2 and "portable numerics compute on one thread" in err
