@@ -45,8 +45,8 @@ import envs
 import plots
 import run_folder
 from algos import ALGOS
-from algos.common import (CHECKPOINT, MiB, check_memory, episode, load_checkpoint, load_states,
-                          read_data, to_env_action)
+from algos.common import (CHECKPOINT, STOP_SIGNALS, MiB, check_memory, episode, load_checkpoint,
+                          load_states, read_data, to_env_action)
 from envs.baselines import yaw_feedback
 from run_folder import UsageError, read_settings
 
@@ -507,13 +507,15 @@ def check_args(args):
             run_folder.read_progress(run_dir)
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt("SIGTERM")
+def _stop(signum, frame):
+    raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _terminate)     # SIGTERM ends it as Ctrl-C does
+    # Ctrl-C and SIGTERM end a rollout alike, even where a parent shell ignores SIGINT
+    # (a background job's).
+    previous = {s: signal.signal(s, _stop) for s in STOP_SIGNALS}
     try:
         check_args(args)
         if args.interactive:
@@ -561,7 +563,8 @@ def main(argv=None):
         print(f"\ninterrupted ({name}); every file written is whole", file=sys.stderr)
         return 128 + signal.Signals[name].value
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
     return 0
 
 

@@ -5,10 +5,10 @@ optimizers, validation, logging, checkpoints, and the plumbing of a training run
 Nothing here knows about Laelaps: any gymnasium env with a Box action space works.
 """
 import csv
+import io
 import math
 import os
 import random
-import io
 import signal
 import stat
 import sys
@@ -510,7 +510,7 @@ class CheckpointError(ValueError):
     tensors that do not fit this config's agent."""
 
 
-CHECKPOINT_LIMIT = 4 * 2 ** 30      # a buffer of 10M transitions of Laelaps' sizes: 1 GB
+CHECKPOINT_LIMIT = 4096 * MiB      # a buffer of 10M transitions of Laelaps' sizes: 1 GB
 
 
 def load_checkpoint(path, algo):
