@@ -25,7 +25,6 @@ import dataclasses
 import io
 import json
 import os
-import pickle
 import signal
 import stat
 import sys
@@ -159,9 +158,9 @@ def read_policy_file(path):
             raise ValueError("it is not a policy file (python evaluate.py RUN --export-policy "
                              "writes one)")
         return run_folder.checked_settings(data, device="cpu")
-    except (OSError, RuntimeError, ValueError, pickle.UnpicklingError) as err:
-        raise UsageError(f"cannot read policy {path}: {' '.join(str(err).split())[:300]}") \
-            from None
+    except Exception as err:     # torch.load of a truncated or forged file raises many kinds
+        raise UsageError(f"cannot read policy {path}: {type(err).__name__}: "
+                         f"{' '.join(str(err).split())[:300]}") from None
 
 
 def check_same_spaces(trained_on, target, trained_id, target_id):
