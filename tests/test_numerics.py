@@ -36,8 +36,8 @@ def test_portable_mode_takes_torchs_avx2_kernels_numpys_without_avx512_and_one_t
 
 
 def test_native_in_a_process_started_by_a_portable_one_drops_the_parents_settings():
-    # The suite is portable, so this child inherits the settings: --native removes them.
-    seen = probe("--native")
+    # A child of a portable process inherits its settings: --native removes them.
+    seen = probe("--native", **numerics.PORTABLE, LAELAPS_NUMERICS="portable")
     assert seen["mode"] == "native" and seen["mkl_cbwr"] is None
 
 
