@@ -412,3 +412,17 @@ def test_more_threads_per_ray_run_are_refused_in_portable_numerics(tmp_path, cap
     code, err = refused(["--algo", "sac", "--ray", "--cpus-per-run", "2", "--out",
                          tmp_path / "run"], capsys)
     assert code == 2 and "portable numerics compute on one thread" in err
+
+
+def test_the_resume_command_printed_for_a_native_run_carries_native(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "train.py", "--native", "--algo", "ddpg", "--env",
+                             "Pendulum-v1", "--steps", "100000", "--out", out, "--set",
+                             "eval_every=100", "--set", "eval_episodes=1", "--set", "hidden=16,16"],
+                            cwd=ROOT, text=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=numerics.environ("portable"))
+    wait_for(out / "checkpoint.pt", proc)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert err.strip().splitlines()[-1] == f"resume with: python train.py --resume {out} --native"
