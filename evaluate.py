@@ -465,8 +465,8 @@ def check_args(args):
     paths = [os.path.realpath(path) for _, path in outputs]
     if len(set(paths)) < len(paths):
         raise UsageError("two outputs of this command name the same file: "
-                         + " and ".join(f"{o} {p}" for o, p in outputs
-                                        if paths.count(os.path.realpath(p)) > 1))
+                         + " and ".join(f"{option} {path}" for (option, path), real
+                                        in zip(outputs, paths) if paths.count(real) > 1))
     if args.export_policy:
         if Path(args.export_policy).suffix != ".pt":
             raise UsageError(f"--export-policy {args.export_policy}: name the file .pt")

@@ -327,3 +327,11 @@ def test_a_name_too_long_or_a_policy_that_is_a_fifo_is_one_line(tmp_path):
         result = forked.run("evaluate.py", source, timeout=60)
         assert result.returncode == 2 and message in result.stderr
         assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_two_outputs_of_one_command_naming_one_file_are_refused(finished, tmp_path):
+    same = tmp_path / "same.png"
+    result = forked.run("evaluate.py", finished, "--fig5a", same, "--fig4", same)
+    assert result.returncode == 2 and "two outputs of this command name the same file" \
+        in result.stderr
+    assert not same.exists()
