@@ -88,7 +88,7 @@ def load_agent(source, env_id=None):
     target = gym.make(env_id) if env_id else trained_on
     try:
         check_same_spaces(trained_on, target, settings["env"], env_id)
-        agent_class = ALGOS[algo][1]
+        agent_class = ALGOS[algo].agent
         if exported:
             cfg = settings["config"]
             state = {"agent": settings.pop("policy")}

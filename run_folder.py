@@ -79,7 +79,7 @@ def checked_settings(settings, device=None):
     config = settings.get("config")
     if device is not None and isinstance(config, dict):
         config = {**config, "device": device}
-    return {**settings, "config": config_from_dict(ALGOS[settings["algo"]][0], config)}
+    return {**settings, "config": config_from_dict(ALGOS[settings["algo"]].config, config)}
 
 
 def same_run(config, other):

@@ -65,11 +65,12 @@ def parse_value(name, text, default):
         raise UsageError(f"--set {name}={text}: expected {expected}") from None
 
 
-def make_config(algo, sets, overrides):
-    """The algorithm's config from its defaults, --set pairs and the named options."""
-    config_class = ALGOS[algo][0]
+def make_config(algo, sets, overrides, preset=None):
+    """The algorithm's config from its defaults, the preset's fields (--preset authors),
+    --set pairs (which win over the preset's) and the named options."""
+    config_class = ALGOS[algo].config
     defaults = {name: default for name, default, _ in config_fields(config_class)}
-    values = {}
+    values = dict(ALGOS[algo].authors) if preset == "authors" else {}
     for item in sets:
         name, sep, text = item.partition("=")
         if not sep:
@@ -167,7 +168,7 @@ def run(algo, env_id, cfg, run_dir, resume, interactive, tensorboard=False, hook
     tensorboard, the validation rows also go to run_dir/tensorboard/. hook(step, row) is
     called after every step (as Progress says). Messages name the folder shown_as (a Ray
     task trains a copy of it), or run_dir."""
-    train_fn = ALGOS[algo][2]
+    train_fn = ALGOS[algo].train
     run_dir = Path(run_dir)
     try:
         with run_folder.locked(run_dir):
@@ -289,12 +290,16 @@ def parser():
     fields_help = "\n".join(
         f"  {algo}:\n" + "\n".join(f"    {name} = {default!r}: {doc}"
                                    for name, default, doc in config_fields(cls))
-        for algo, (cls, _, _) in ALGOS.items())
+        for algo, (cls, *_) in ALGOS.items())
+    presets_help = "\n".join(
+        f"  {algo}: " + ", ".join(f"{name}={value}" for name, value in entry.authors.items())
+        for algo, entry in ALGOS.items())
     p = argparse.ArgumentParser(
         description="Train DDPG, SAC or PPO on Laelaps II.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="config fields for --set field=value (defaults: the paper's section 4.2):\n"
-               + fields_help)
+               + fields_help + "\n\n--preset authors sets (the code the authors ran; "
+               "docs/algorithms/):\n" + presets_help)
     p.add_argument("--algo", nargs="+", choices=sorted(ALGOS),
                    help="the algorithm, or several (required unless --resume)")
     p.add_argument("--env", help=f"gymnasium env id (default {DEFAULT_ENV})")
@@ -316,6 +321,10 @@ def parser():
     p.add_argument("--device", help="torch device, cpu (default) or cuda")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="set a config field (repeatable); the fields are listed below")
+    p.add_argument("--preset", choices=["authors"],
+                   help="authors: the algorithm as the authors' code ran it (Lapan's book code, "
+                        "their DDPG) instead of the paper's equations; the fields it sets are "
+                        "listed below, and --set overrides any of them")
     p.add_argument("--sweep", metavar="FIELD=V1,V2,...",
                    help="one run per value of a config field (paper Fig. 4), named ...-FIELD-V")
     p.add_argument("--tensorboard", action="store_true",
@@ -418,7 +427,7 @@ def sweep_values(sweep, algo):
     if name == "seed":
         raise UsageError(f"--sweep {sweep}: seeds are not a setting to compare; use --seeds "
                          + " ".join(texts.split(",")))
-    defaults = {field: default for field, default, _ in config_fields(ALGOS[algo][0])}
+    defaults = {field: default for field, default, _ in config_fields(ALGOS[algo].config)}
     if isinstance(defaults.get(name), tuple):
         raise UsageError(f"--sweep {name}: a tuple field cannot be swept; use one --set per run")
     values = texts.split(",")
@@ -510,12 +519,13 @@ def plan(args):
     for algo in args.algo:
         for seed, (suffix, item) in itertools.product(seeds, sweep_values(args.sweep, algo)):
             cfg = make_config(algo, args.set + ([item] if item else []),
-                              {"total_steps": args.steps, "seed": seed, "device": args.device})
+                              {"total_steps": args.steps, "seed": seed, "device": args.device},
+                              args.preset)
             try:
                 check_memory(cfg, *dims)
             except ValueError as err:
                 raise UsageError(f"{algo}: {err}") from None
-            name = f"{algo}-{env_id}-s{cfg.seed}{suffix}"
+            name = f"{algo}{'-' + args.preset if args.preset else ''}-{env_id}-s{cfg.seed}{suffix}"
             run_dir = Path(args.out or "runs") / name if several else Path(args.out or Path("runs") / name)
             run_folder.check_new_folder(run_dir)
             jobs.append((algo, env_id, cfg, run_dir, False))

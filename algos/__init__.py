@@ -1,11 +1,23 @@
 """DDPG, SAC and PPO, one self-contained file each, plus algos/common.py.
 
-ALGOS maps each name to its (config class, agent class, train function).
+ALGOS maps each name to its Algo: config class, agent class, train function, and the
+fields the authors' code sets differently from the paper's equations (train.py --preset
+authors).
 """
+from typing import NamedTuple
+
 from algos import ddpg, ppo, sac
 
+
+class Algo(NamedTuple):
+    config: type
+    agent: type
+    train: object
+    authors: dict
+
+
 ALGOS = {
-    "ddpg": (ddpg.DDPGConfig, ddpg.DDPG, ddpg.train),
-    "sac": (sac.SACConfig, sac.SAC, sac.train),
-    "ppo": (ppo.PPOConfig, ppo.PPO, ppo.train),
+    "ddpg": Algo(ddpg.DDPGConfig, ddpg.DDPG, ddpg.train, ddpg.AUTHORS),
+    "sac": Algo(sac.SACConfig, sac.SAC, sac.train, sac.AUTHORS),
+    "ppo": Algo(ppo.PPOConfig, ppo.PPO, ppo.train, ppo.AUTHORS),
 }

@@ -174,6 +174,30 @@ def to_env_action(a, action_space):
     return (low + (a + 1.0) * 0.5 * (high - low)).astype(action_space.dtype)
 
 
+# --- Exploration noise (DDPG, and SAC as the authors' code ran it) ----------------------
+class OUNoise:
+    """Ornstein-Uhlenbeck process, temporally correlated exploration noise:
+
+        x ← x + θ (μ − x) dt + σ √dt · N(0, 1)
+
+    Its stationary standard deviation is σ / √(2θ − θ² dt) (0.38 for θ = 0.15, σ = 0.2,
+    dt = 1). Trap: reset it at the start of every episode, or one episode's drift carries
+    into the next.
+    """
+
+    def __init__(self, size, mu, theta, sigma, dt, rng: np.random.Generator):
+        self.mu, self.theta, self.sigma, self.dt, self.rng = mu, theta, sigma, dt, rng
+        self.x = np.full(size, mu, dtype=float)
+
+    def reset(self):
+        self.x[:] = self.mu
+
+    def __call__(self):
+        self.x += (self.theta * (self.mu - self.x) * self.dt
+                   + self.sigma * np.sqrt(self.dt) * self.rng.standard_normal(self.x.shape))
+        return self.x.copy()
+
+
 class Diverged(ArithmeticError):
     """The networks' outputs are no longer finite numbers: the training has diverged."""
 

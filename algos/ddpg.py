@@ -15,6 +15,13 @@ Pseudocode (each line is a section of this file):
             targets: θ' ← (1 − τ) θ' + τ θ                          # 4. update
         every eval_every steps: validate, log, checkpoint          # 6. train
 
+The authors' own DDPG (repo mastns/Laelaps2_DDPG, training_system/scripts/ddpg_model.py at
+commit 20d13bc, ddpg_laelaps_RL_ellipse_gaits.py at 0637926, config/ddpg_ellipse.yaml at
+faf76f7) differs in three places, each a field here, all set by AUTHORS (train.py --preset
+authors): the critic's learning rate is the actor's, 1e-4 (`lr_q`); the critic joins the
+action after its first layer (`action_layer`); the buffer stores μ(s) + ε unclipped, and
+the env clamps what it is sent (`store_unclipped`).
+
 Sections, the same in ddpg.py, sac.py and ppo.py:
     1. config  2. networks  3. losses  4. update  5. act  6. train
 """
@@ -24,8 +31,8 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (OPTIMIZERS, ReplayBuffer, TrainingRun, check_config, finite, grad_norm,
-                          make_optimizer, mlp, param, soft_update, to_env_action)
+from algos.common import (OPTIMIZERS, OUNoise, ReplayBuffer, TrainingRun, check_config, finite,
+                          grad_norm, make_optimizer, mlp, param, soft_update, to_env_action)
 
 ALGO = "ddpg"
 
@@ -49,6 +56,11 @@ class DDPGConfig:
     ou_dt: float = param(1.0, "OU time step dt, in env steps (standard: 1)")
     weight_decay: float = param(0.0, "L2 weight decay of the critic (0: off; Lillicrap et al.: "
                                      "1e-2)", option=True)
+    action_layer: str = param("input", "where the critic takes the action: input (with the "
+                                       "state) or hidden (joined to the first hidden layer's "
+                                       "output: the authors' code)", option=True)
+    store_unclipped: bool = param(False, "store μ(s) + ε unclipped in the buffer (the env "
+                                         "clamps: the authors' code)", option=True)
     init_final: float = param(0.0, "final layers of actor and critic drawn from ±init_final "
                                    "(0: PyTorch's init; Lillicrap et al.: 3e-3)", option=True)
     final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
@@ -63,12 +75,19 @@ class DDPGConfig:
         check_config(self, positive=("total_steps", "batch_size", "buffer_size", "tau",
                                      "ou_theta", "ou_dt", "eval_every", "eval_episodes",
                                      "final_lr"),
-                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS},
+                     unit_interval=("gamma", "tau"),
+                     choices={"optimizer": OPTIMIZERS, "action_layer": ("input", "hidden")},
                      learning_rates=("lr_pi", "lr_q"),
                      non_negative=("ou_sigma", "weight_decay", "init_final"))
         if self.batch_size > self.buffer_size:
             raise ValueError(f"DDPGConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
+
+
+
+# What the authors' code sets differently (train.py --preset authors). ddpg_ellipse.yaml:
+# "learning_rate: 0.0001" for both actor and critic.
+AUTHORS = {"lr_q": 1e-4, "action_layer": "hidden", "store_unclipped": True}
 
 
 # --- 2. Networks -----------------------------------------------------------------------------
@@ -85,15 +104,24 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Q(s, a): the state and the action concatenated at the input."""
+    """Q(s, a): the state and the action concatenated at the input, or, with
+    action_layer="hidden" (the authors' code, after Lillicrap et al.), the state through
+    the first hidden layer alone and the action joined to its output:
+        s → hidden[0] → concat(·, a) → hidden[1] → ... → Q
+    """
 
-    def __init__(self, obs_dim, act_dim, hidden, init_final=0.0):
+    def __init__(self, obs_dim, act_dim, hidden, init_final=0.0, action_layer="input"):
         super().__init__()
-        self.q = mlp([obs_dim + act_dim, *hidden, 1])
+        if action_layer == "input":
+            self.obs_net, self.q = None, mlp([obs_dim + act_dim, *hidden, 1])
+        else:
+            self.obs_net = mlp([obs_dim, hidden[0]], nn.ReLU, nn.ReLU)
+            self.q = mlp([hidden[0] + act_dim, *hidden[1:], 1])
         init_last_layer(self.q, init_final)
 
     def forward(self, o, a):
-        return self.q(torch.cat([o, a], dim=-1)).squeeze(-1)
+        x = o if self.obs_net is None else self.obs_net(o)
+        return self.q(torch.cat([x, a], dim=-1)).squeeze(-1)
 
 
 @torch.no_grad()
@@ -104,29 +132,6 @@ def init_last_layer(net, bound):
         last = [m for m in net if isinstance(m, nn.Linear)][-1]
         last.weight.uniform_(-bound, bound)
         last.bias.uniform_(-bound, bound)
-
-
-class OUNoise:
-    """Ornstein-Uhlenbeck process, temporally correlated exploration noise:
-
-        x ← x + θ (μ − x) dt + σ √dt · N(0, 1)
-
-    Its stationary standard deviation is σ / √(2θ − θ² dt) (0.38 for θ = 0.15, σ = 0.2,
-    dt = 1). Trap: reset it at the start of every episode, or one episode's drift carries
-    into the next.
-    """
-
-    def __init__(self, size, mu, theta, sigma, dt, rng: np.random.Generator):
-        self.mu, self.theta, self.sigma, self.dt, self.rng = mu, theta, sigma, dt, rng
-        self.x = np.full(size, mu, dtype=float)
-
-    def reset(self):
-        self.x[:] = self.mu
-
-    def __call__(self):
-        self.x += (self.theta * (self.mu - self.x) * self.dt
-                   + self.sigma * np.sqrt(self.dt) * self.rng.standard_normal(self.x.shape))
-        return self.x.copy()
 
 
 # --- 3. Losses ---------------------------------------------------------------------------------
@@ -152,9 +157,11 @@ class DDPG:
     def __init__(self, obs_dim, act_dim, cfg: DDPGConfig):
         self.cfg = cfg
         self.actor = Actor(obs_dim, act_dim, cfg.hidden, cfg.init_final).to(cfg.device)
-        self.critic = Critic(obs_dim, act_dim, cfg.hidden, cfg.init_final).to(cfg.device)
+        self.critic = Critic(obs_dim, act_dim, cfg.hidden, cfg.init_final,
+                             cfg.action_layer).to(cfg.device)
         self.actor_targ = Actor(obs_dim, act_dim, cfg.hidden).to(cfg.device)
-        self.critic_targ = Critic(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.critic_targ = Critic(obs_dim, act_dim, cfg.hidden,
+                                  action_layer=cfg.action_layer).to(cfg.device)
         self.actor_targ.load_state_dict(self.actor.state_dict())
         self.critic_targ.load_state_dict(self.critic.state_dict())
         for p in [*self.actor_targ.parameters(), *self.critic_targ.parameters()]:
@@ -195,10 +202,13 @@ class DDPG:
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
     def act(self, o, noise=None):
-        """μ(s), plus exploration noise when given, clipped to [−1, 1]."""
+        """μ(s), plus exploration noise when given, clipped to [−1, 1] (unless
+        store_unclipped: the authors' code leaves the clamp to the env)."""
         o = torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)
         a = finite(self.actor(o), "the actor's μ(s)").cpu().numpy()
-        return a if noise is None else np.clip(a + noise, -1.0, 1.0)
+        if noise is None:
+            return a
+        return a + noise if self.cfg.store_unclipped else np.clip(a + noise, -1.0, 1.0)
 
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: μ(s)."""

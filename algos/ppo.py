@@ -15,7 +15,18 @@ Pseudocode (sections as in ddpg.py and sac.py):
             V: minimise (V(s_t) − (Â_t + V_old(s_t)))²                # 3. loss_v
         discard the rollout                                         # 4. update
     every eval_every steps: validate with a = μ(s), log, checkpoint
+
+The PPO the authors ran is "based on" Lapan's book code (Deep RL Hands-On, 2nd ed., repo
+PacktPublishing/Deep-Reinforcement-Learning-Hands-On-Second-Edition, Chapter19/
+04_train_ppo.py at commit c167e03, lib/__init__.py at e16148b, lib/model.py at 5e2ef1a).
+It differs in six fields here, all set by AUTHORS (train.py --preset authors): log σ starts
+at 0 (`log_std_init`); μ ends in a tanh (`tanh_mu`); the log-probability is the book's
+helper, with its variance/std quirk, and the ratio and clip are taken per action
+dimension (`log_prob`); the rollout stores the clipped action (`store_clipped`);
+advantages are normalised over the whole rollout (`normalize_over`); minibatches are taken
+in order (`shuffle`). The learning rates, epochs and rollout stay the paper's.
 """
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +54,20 @@ class PPOConfig:
     lam: float = param(0.95, "GAE λ (standard value, Schulman et al. 2016; paper silent)")
     clip_eps: float = param(0.2, "clip range ε of eq. (7) (standard value of [19]; paper silent)")
     log_std_init: float = param(-0.5, "initial log σ of the Gaussian policy (standard value)")
-    normalize_adv: bool = param(True, "normalise advantages per minibatch (standard practice)")
+    normalize_adv: bool = param(True, "normalise advantages (standard practice; where: "
+                                      "normalize_over)")
+    normalize_over: str = param("minibatch", "normalise advantages per minibatch (SB3) or "
+                                             "over the rollout (Spinning Up; the authors' code)",
+                                option=True)
+    shuffle: bool = param(True, "minibatches drawn in a random order each epoch (false: in "
+                                "order, the authors' code)", option=True)
+    tanh_mu: bool = param(False, "a tanh on μ(s) (the authors' code)", option=True)
+    log_prob: str = param("gaussian", "gaussian (log N(a; μ, σ), summed) or lapan (the book's "
+                                      "helper, exp(log σ) taken as the variance, ratio and clip "
+                                      "per dimension: the authors' code)", option=True)
+    store_clipped: bool = param(False, "the rollout stores the action clipped to [−1, 1] (the "
+                                       "authors' code) instead of the Gaussian sample",
+                                option=True)
     target_kl: float = param(0.0, "stop a rollout's epochs once the KL from π_old passes 1.5 "
                                   "target_kl (0: off, all epochs; Spinning Up: 0.01)", option=True)
     max_grad_norm: float = param(0.0, "clip each gradient step's norm to this (0: off; "
@@ -59,7 +83,9 @@ class PPOConfig:
     def __post_init__(self):
         check_config(self, positive=("total_steps", "rollout_steps", "minibatch_size", "epochs",
                                      "clip_eps", "eval_every", "eval_episodes", "final_lr"),
-                     unit_interval=("gamma", "lam"), choices={"optimizer": OPTIMIZERS},
+                     unit_interval=("gamma", "lam"),
+                     choices={"optimizer": OPTIMIZERS, "log_prob": ("gaussian", "lapan"),
+                              "normalize_over": ("minibatch", "rollout")},
                      learning_rates=("lr_pi", "lr_v"),
                      non_negative=("target_kl", "max_grad_norm"))
         if self.minibatch_size > self.rollout_steps:
@@ -67,21 +93,53 @@ class PPOConfig:
                              f"rollout_steps ({self.rollout_steps})")
 
 
+
+# What the authors' code sets differently (train.py --preset authors): lib/model.py's
+# ModelActor (tanh on μ, logstd = zeros), AgentA2C (clips the action it returns, which the
+# experience source stores), 04_train_ppo.py (advantages normalised over the trajectory,
+# minibatches by offset), lib/__init__.py's calc_logprob.
+AUTHORS = {"log_std_init": 0.0, "tanh_mu": True, "log_prob": "lapan", "store_clipped": True,
+           "normalize_over": "rollout", "shuffle": False}
+
+
 # --- 2. Networks -----------------------------------------------------------------------------
 class GaussianActor(nn.Module):
-    """π(a|s) = N(μ(s), σ²), with log σ a learned vector that does not depend on the state."""
+    """π(a|s) = N(μ(s), σ²), with log σ a learned vector that does not depend on the state.
 
-    def __init__(self, obs_dim, act_dim, hidden, log_std_init):
+    log_prob="lapan": log-probabilities by lapan_log_prob, one per action dimension.
+    """
+
+    def __init__(self, obs_dim, act_dim, hidden, log_std_init, tanh_mu=False, log_prob="gaussian"):
         super().__init__()
-        self.mu = mlp([obs_dim, *hidden, act_dim], nn.Tanh)
+        self.mu = mlp([obs_dim, *hidden, act_dim], nn.Tanh, nn.Tanh if tanh_mu else nn.Identity)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
+        self.lapan = log_prob == "lapan"
 
     def distribution(self, o):
         return torch.distributions.Normal(finite(self.mu(o), "the policy's μ(s)"),
                                           finite(self.log_std.exp(), "the policy's σ"))
 
     def log_prob(self, o, a):
-        return self.distribution(o).log_prob(a).sum(-1)
+        return self.log_prob_of(self.distribution(o), a)
+
+    def log_prob_of(self, dist, a):
+        """log π(a|s) from the policy's distribution at s: summed, or per dimension (lapan)."""
+        if self.lapan:
+            return lapan_log_prob(dist.loc, self.log_std, a)
+        return dist.log_prob(a).sum(-1)
+
+
+# The book's calc_logprob (lib/__init__.py), as it ran, per action dimension i:
+#   log p_i = −(μ_i − a_i)² / (2 max(e^{log σ_i}, 10⁻³)) − log √(2π e^{log σ_i})
+# Quirk: that is the log-density of N(μ, v) with the *variance* v = e^{log σ} = σ, while the
+# agent samples with σ = e^{log σ} as the *standard deviation*. The two agree at σ = 1
+# only, which is where log σ starts (0); as σ shrinks, the ratio of eq. (7) is taken under
+# a wider density than the one that drew the actions. Trap if copied: the clamp is on the
+# variance, so log σ can still fall below log 10⁻³ in the second term.
+def lapan_log_prob(mu, log_std, a):
+    variance = log_std.exp()
+    return (-((mu - a) ** 2) / (2 * variance.clamp(min=1e-3))
+            - torch.log(torch.sqrt(2 * math.pi * variance)))
 
 
 class VNet(nn.Module):
@@ -115,7 +173,11 @@ def gae(r, v, v_next, terminated, ended, gamma, lam):
 
 # Eq. (7): L^CLIP(θ) = Ê_t[min(r_t(θ) Â_t, clip(r_t(θ), 1 − ε, 1 + ε) Â_t)],
 #          r_t(θ) = π_θ(a_t|s_t) / π_θold(a_t|s_t).   Gradient descent on −L^CLIP.
+# logp of shape (B, act_dim) (log_prob="lapan"): a ratio and a clip per dimension, adv
+# broadcast over them, the mean over both, as the authors' code.
 def loss_pi(logp, logp_old, adv, clip_eps):
+    if logp.dim() > adv.dim():
+        adv = adv.unsqueeze(-1)
     ratio = torch.exp(logp - logp_old)
     clipped = torch.clamp(ratio, 1 - clip_eps, 1 + clip_eps)
     return -torch.min(ratio * adv, clipped * adv).mean()
@@ -129,8 +191,10 @@ def loss_v(v, ret):
 @torch.no_grad()
 def approx_kl(logp, logp_old):
     """KL(π_old ‖ π) estimated from samples of π_old: E[r − 1 − log r], r = π/π_old
-    (never negative, unlike E[−log r])."""
+    (never negative, unlike E[−log r]); per-dimension log-probabilities are summed first."""
     log_ratio = logp - logp_old
+    if log_ratio.dim() > 1:
+        log_ratio = log_ratio.sum(-1)
     return (log_ratio.exp() - 1 - log_ratio).mean().item()
 
 
@@ -146,10 +210,11 @@ class Rollout:
 
     KEYS = ("o", "a", "r", "o2", "terminated", "ended", "logp")
 
-    def __init__(self, obs_dim, act_dim, size):
+    def __init__(self, obs_dim, act_dim, size, logp_dim=None):
         self.o, self.o2 = np.zeros((size, obs_dim)), np.zeros((size, obs_dim))
         self.a = np.zeros((size, act_dim))
-        self.r, self.terminated, self.ended, self.logp = (np.zeros(size) for _ in range(4))
+        self.r, self.terminated, self.ended = (np.zeros(size) for _ in range(3))
+        self.logp = np.zeros(size if logp_dim is None else (size, logp_dim))   # per dim: lapan
         self.n, self.size = 0, size
 
     def store(self, o, a, r, o2, terminated, ended, logp):
@@ -181,7 +246,8 @@ class PPO:
 
     def __init__(self, obs_dim, act_dim, cfg: PPOConfig):
         self.cfg = cfg
-        self.pi = GaussianActor(obs_dim, act_dim, cfg.hidden, cfg.log_std_init).to(cfg.device)
+        self.pi = GaussianActor(obs_dim, act_dim, cfg.hidden, cfg.log_std_init, cfg.tanh_mu,
+                                cfg.log_prob).to(cfg.device)
         self.v = VNet(obs_dim, cfg.hidden).to(cfg.device)
         self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi,
                                      final_lr=cfg.final_lr)
@@ -196,6 +262,8 @@ class PPO:
             v_old, v_next = self.v(o).cpu().numpy(), self.v(tensor(rollout.o2)).cpu().numpy()
         adv = gae(rollout.r, v_old, v_next, rollout.terminated, rollout.ended, cfg.gamma, cfg.lam)
         adv, ret = tensor(adv), tensor(adv + v_old)
+        if cfg.normalize_adv and cfg.normalize_over == "rollout":     # the authors' code
+            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
 
         losses, norms, last_epoch, epochs_run = [], [], [], 0
         for epoch in range(cfg.epochs):
@@ -205,11 +273,11 @@ class PPO:
                     approx_kl(self.pi.log_prob(o, a), logp_old) > 1.5 * cfg.target_kl:
                 break
             epochs_run, last_epoch = epochs_run + 1, []
-            order = rng.permutation(rollout.n)
+            order = rng.permutation(rollout.n) if cfg.shuffle else np.arange(rollout.n)
             for start in range(0, rollout.n, cfg.minibatch_size):
                 idx = torch.as_tensor(order[start:start + cfg.minibatch_size])
                 mb_adv = adv[idx]
-                if cfg.normalize_adv and len(idx) > 1:
+                if cfg.normalize_adv and cfg.normalize_over == "minibatch" and len(idx) > 1:
                     mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
                 logp = self.pi.log_prob(o[idx], a[idx])
                 self.pi_opt.zero_grad()
@@ -231,11 +299,12 @@ class PPO:
         # outside the clip range. approx_kl: the same KL after the whole update, on the
         # whole rollout. explained_variance: how much of the returns' variance V(s)
         # (before the update) explains; 1 is perfect, 0 no better than a constant.
+        # (With per-dimension log-probabilities, clip_frac counts dimensions, as the clip does.)
         log_ratio = torch.cat(last_epoch)
         l_pi_mean, l_v_mean = torch.stack(losses).mean(0).tolist()
         kl_after = approx_kl(self.pi.log_prob(o, a), logp_old)
         return {"loss_pi": l_pi_mean, "loss_v": l_v_mean,
-                "kl": (log_ratio.exp() - 1 - log_ratio).mean().item(),
+                "kl": approx_kl(log_ratio, torch.zeros_like(log_ratio)),
                 "clip_frac": ((log_ratio.exp() - 1).abs() > cfg.clip_eps).float().mean().item(),
                 "std": self.pi.log_std.exp().mean().item(), "approx_kl": kl_after,
                 "explained_variance": explained_variance(v_old, ret.cpu().numpy()),
@@ -251,7 +320,9 @@ class PPO:
             return finite(self.pi.mu(o), "the policy's μ(s)").cpu().numpy(), None
         dist = self.pi.distribution(o)
         a = dist.sample()
-        return a.cpu().numpy(), dist.log_prob(a).sum(-1).item()
+        if self.cfg.store_clipped:             # the authors' code
+            a = a.clamp(-1.0, 1.0)
+        return a.cpu().numpy(), self.pi.log_prob_of(dist, a).cpu().numpy()
 
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: μ(s), clipped to [−1, 1]."""
@@ -285,7 +356,8 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
     agent = PPO(run.obs_dim, run.act_dim, cfg)
-    rollout = Rollout(run.obs_dim, run.act_dim, cfg.rollout_steps)
+    rollout = Rollout(run.obs_dim, run.act_dim, cfg.rollout_steps,
+                      run.act_dim if cfg.log_prob == "lapan" else None)
     o = run.start(agent=agent, rollout=rollout)                           # plumbing
     if run.resumed:
         rollout.end_episode()              # the partial episode cannot go on after a resume

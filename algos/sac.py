@@ -11,6 +11,16 @@ one network fewer, and it added the automatic tuning of α. [18] also offers two
 networks with the minimum taken against overestimation; here that is an option
 (`two_q`), off by default, because the paper speaks of one "soft Q-function network".
 
+Which SAC the authors ran. The paper's code is "based on the baseline implementation of"
+Lapan's book (Deep RL Hands-On, 2nd ed., repo PacktPublishing/Deep-Reinforcement-Learning-
+Hands-On-Second-Edition, Chapter19/06_train_sac.py at commit c45a0c3, lib/common.py at
+6b5a5ec, lib/model.py at 5e2ef1a). That "SAC" is DDPG with a soft V target: it explores
+with OU noise on the tanh mean, trains its actor on −Q1(s, μ(s)), keeps log σ at 0 without
+ever training it, and uses α only in V's target, built from twin Q networks on an
+unsquashed Gaussian sample. Four fields give each of those changes alone (`explore`,
+`actor_loss`, `fixed_std`, `v_target`); AUTHORS sets them all, with `two_q` and the book's
+learning rates (train.py --preset authors). docs/algorithms/sac.md compares the two.
+
 Eq. (6), the maximum-entropy objective, J(π) = Σ_t E_(s_t, a_t)~ρ_π [r(s_t, a_t) + α H(π(·|s_t))],
 is what the three losses below implement together ([18], eqs. 5, 7, 10 there):
     V regresses to the soft value of the current policy:   E_a~π[Q(s, a) − α log π(a|s)]
@@ -29,6 +39,12 @@ Pseudocode (sections as in ddpg.py and ppo.py):
             π: minimise α log π(ã|s) − Q(s, ã)                        # 3. loss_pi
             V' ← (1 − τ) V' + τ V                                     # 4. update
         every eval_every steps: validate with a = tanh(μ(s)), log, checkpoint
+
+The authors' code (AUTHORS) changes three lines of it:
+        a = clip(tanh(μ(s)) + ε, −1, 1), ε from the OU process       # explore="ou"
+        V: the target min(Q1, Q2)(s, ã) − α log N(ã; tanh μ(s), 1),
+           ã ~ N(tanh μ(s), 1), unsquashed                          # v_target="gaussian"
+        π: minimise −Q1(s, tanh μ(s)), with σ = 1 fixed               # actor_loss, fixed_std
 """
 from dataclasses import dataclass
 
@@ -36,11 +52,13 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (OPTIMIZERS, ReplayBuffer, TrainingRun, check_config, finite, grad_norm,
-                          make_optimizer, mlp, param, soft_update, to_env_action)
+from algos.common import (OPTIMIZERS, OUNoise, ReplayBuffer, TrainingRun, check_config, finite,
+                          grad_norm, make_optimizer, mlp, param, soft_update, to_env_action)
 
 ALGO = "sac"
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0     # keeps σ in a sane range (standard in SAC codes)
+# The book's SAC explores with its DDPG agent's OU noise (Chapter19/lib/model.py, AgentDDPG).
+OU_THETA, OU_SIGMA = 0.15, 0.2
 
 
 # --- 1. Config -------------------------------------------------------------------------------
@@ -59,6 +77,16 @@ class SACConfig:
     tau: float = param(1e-3, "soft update of the V target, τ (as DDPG, authors' earlier code)")
     update_after: int = param(300, "env steps before the first update (as DDPG)")
     two_q: bool = param(False, "two soft Q networks, minimum in the V and π losses ([18])")
+    explore: str = param("sample", "acting in training: sample (a ~ π(·|s)) or ou (tanh μ(s) "
+                                   "plus OU noise, clipped: the authors' code)", option=True)
+    actor_loss: str = param("soft", "soft (α log π(ã|s) − Q(s, ã), [18] eq. 10) or "
+                                    "deterministic (−Q1(s, tanh μ(s)): the authors' code)",
+                            option=True)
+    fixed_std: bool = param(False, "log σ a state-independent parameter fixed at 0, never "
+                                   "trained (σ = 1: the authors' code)", option=True)
+    v_target: str = param("squashed", "V's target: squashed (Q(s, ã) − α log π(ã|s), [18] "
+                                      "eq. 5) or gaussian (min Q(s, ã) − α log N(ã; tanh μ, σ), "
+                                      "ã unsquashed: the authors' code)", option=True)
     policy_reg: float = param(0.0, "penalty on the pre-tanh μ and log σ (0: off; Haarnoja's v1 "
                                    "code: 1e-3)", option=True)
     final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
@@ -72,7 +100,10 @@ class SACConfig:
     def __post_init__(self):
         check_config(self, positive=("total_steps", "inv_alpha", "batch_size", "buffer_size",
                                      "tau", "eval_every", "eval_episodes", "final_lr"),
-                     unit_interval=("gamma", "tau"), choices={"optimizer": OPTIMIZERS},
+                     unit_interval=("gamma", "tau"),
+                     choices={"optimizer": OPTIMIZERS, "explore": ("sample", "ou"),
+                              "actor_loss": ("soft", "deterministic"),
+                              "v_target": ("squashed", "gaussian")},
                      learning_rates=("lr_pi", "lr_q", "lr_v"), non_negative=("policy_reg",))
         if self.batch_size > self.buffer_size:
             raise ValueError(f"SACConfig.batch_size ({self.batch_size}) must not exceed "
@@ -83,15 +114,26 @@ class SACConfig:
         return 1.0 / self.inv_alpha
 
 
+# What the authors' code sets differently (train.py --preset authors), each field alone
+# settable with --set. The book's learning rates: LR_ACTS = LR_VALS = 1e-4 (06_train_sac.py).
+AUTHORS = {"explore": "ou", "actor_loss": "deterministic", "fixed_std": True,
+           "v_target": "gaussian", "two_q": True, "lr_pi": 1e-4, "lr_q": 1e-4, "lr_v": 1e-4}
+
+
 # --- 2. Networks -----------------------------------------------------------------------------
 class SquashedGaussianActor(nn.Module):
-    """π(a|s): a = tanh(u), u ~ N(μ(s), σ(s)²). Returns a ∈ (−1, 1)^act_dim and log π(a|s)."""
+    """π(a|s): a = tanh(u), u ~ N(μ(s), σ(s)²). Returns a ∈ (−1, 1)^act_dim and log π(a|s).
 
-    def __init__(self, obs_dim, act_dim, hidden):
+    fixed_std: log σ is a vector of zeros that no loss trains (σ = 1 in every state), as in
+    the authors' code, whose actor has a `logstd` parameter that nothing differentiates.
+    """
+
+    def __init__(self, obs_dim, act_dim, hidden, fixed_std=False):
         super().__init__()
         self.body = mlp([obs_dim, *hidden], nn.ReLU, nn.ReLU)
         self.mu = nn.Linear(hidden[-1], act_dim)
-        self.log_std = nn.Linear(hidden[-1], act_dim)
+        self.log_std = (nn.Parameter(torch.zeros(act_dim), requires_grad=False) if fixed_std
+                        else nn.Linear(hidden[-1], act_dim))
 
     def forward(self, o, deterministic=False):
         a, logp, _, _ = self.sample(o, deterministic)
@@ -101,7 +143,8 @@ class SquashedGaussianActor(nn.Module):
         """(a, log π(a|s), μ(s), log σ(s)): forward() with the Gaussian's parameters."""
         h = self.body(o)
         mu = finite(self.mu(h), "the policy's μ(s)")
-        log_std = self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
+        log_std = (self.log_std.expand_as(mu) if isinstance(self.log_std, nn.Parameter)
+                   else self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX))
         std = log_std.exp()
         u = mu if deterministic else mu + std * torch.randn_like(mu)   # reparameterised
         return torch.tanh(u), squashed_log_prob(u, mu, std), mu, log_std
@@ -146,11 +189,24 @@ def min_q(qs, o, a):
 
 
 # [18] eq. 5: J_V = E_s[½ (V(s) − E_a~π[Q(s, a) − α log π(a|s)])²]
+# a_new, logp_new: a sample and its log-density, from π (squashed) or gaussian_sample.
 def loss_v(v, qs, batch, a_new, logp_new, alpha):
     with torch.no_grad():                      # the target is data for V
         target = min_q(qs, batch["o"], a_new) - alpha * logp_new
     values = v(batch["o"])
     return 0.5 * ((values - target) ** 2).mean(), values
+
+
+# The authors' code (v_target="gaussian"; lib/common.py, unpack_batch_sac): V's target
+# takes ã ~ N(tanh μ(s), σ²) and its log-density log N(ã; tanh μ(s), σ), no squashing and
+# no tanh correction; ã may leave [−1, 1], where Q was never trained. With σ fixed at 1,
+# −α log N(ã) averages α · Σ_i ½ log(2πe) = α · 1.419 per dimension: a nearly constant
+# bonus on every V target, not a control of exploration.
+@torch.no_grad()
+def gaussian_sample(mu, log_std):
+    mean, std = torch.tanh(mu), log_std.exp()
+    a = mean + std * torch.randn_like(mean)
+    return a, torch.distributions.Normal(mean, std).log_prob(a).sum(-1)
 
 
 # [18] eq. 7-8: J_Q = E[½ (Q(s, a) − Q̂)²],  Q̂ = r + γ (1 − d) V'(s')
@@ -164,6 +220,13 @@ def loss_q(qs, v_targ, batch, gamma):
 # [18] eq. 10 with eq. 11's reparameterisation:  J_π = E_s,ξ[α log π(ã|s) − Q(s, ã)]
 def loss_pi(qs, batch, a_new, logp_new, alpha):
     return (alpha * logp_new - min_q(qs, batch["o"], a_new)).mean()
+
+
+# The authors' code (actor_loss="deterministic"; 06_train_sac.py, "Actor"): DDPG's eq. (5),
+#   J_π = −E_s[Q1(s, tanh μ(s))],
+# the first Q network only, no entropy term: σ gets no gradient, whatever fixed_std says.
+def loss_pi_deterministic(q1, batch, mu):
+    return -q1(batch["o"], torch.tanh(mu)).mean()
 
 
 # Haarnoja's SAC v1 code, not in [18]'s text: a small penalty on the policy's pre-tanh
@@ -180,7 +243,7 @@ class SAC:
     def __init__(self, obs_dim, act_dim, cfg: SACConfig):
         self.cfg = cfg
         d = cfg.device
-        self.pi = SquashedGaussianActor(obs_dim, act_dim, cfg.hidden).to(d)
+        self.pi = SquashedGaussianActor(obs_dim, act_dim, cfg.hidden, cfg.fixed_std).to(d)
         self.qs = nn.ModuleList([QNet(obs_dim, act_dim, cfg.hidden).to(d)
                                  for _ in range(2 if cfg.two_q else 1)])
         self.v = VNet(obs_dim, cfg.hidden).to(d)
@@ -200,13 +263,17 @@ class SAC:
         # One reparameterised sample ã ~ π(·|s) serves all three losses: detached for the
         # V target, with its graph for the policy loss.
         a_new, logp_new, mu, log_std = self.pi.sample(batch["o"])
+        if cfg.v_target == "squashed":
+            a_v, logp_v = a_new.detach(), logp_new.detach()
+        else:                                   # the authors' code
+            a_v, logp_v = gaussian_sample(mu.detach(), log_std.detach())
 
         # Critics first. Trap on torch 2.x: building the policy loss through Q, then
         # stepping Q's optimizer, then calling backward on the policy loss fails ("modified
         # by an inplace operation"). So V and Q are stepped first, and the policy loss is
         # built afterwards, through the updated Q, whose parameters are frozen for it.
         self.v_opt.zero_grad()
-        l_v, v = loss_v(self.v, self.qs, batch, a_new.detach(), logp_new.detach(), cfg.alpha)
+        l_v, v = loss_v(self.v, self.qs, batch, a_v, logp_v, cfg.alpha)
         l_v.backward()
         grad_v = grad_norm(self.v)
         self.v_opt.step()
@@ -219,7 +286,10 @@ class SAC:
         for p in self.qs.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
-        l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
+        if cfg.actor_loss == "soft":
+            l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
+        else:                                   # the authors' code
+            l_pi = loss_pi_deterministic(self.qs[0], batch, mu)
         if cfg.policy_reg > 0:
             l_pi = l_pi + policy_regularization(mu, log_std, cfg.policy_reg)
         l_pi.backward()
@@ -230,20 +300,24 @@ class SAC:
 
         soft_update(self.v_targ, self.v, cfg.tau)
         # Diagnostics. entropy (−log π) falling far below zero: a narrow σ, or a mean μ
-        # pushed deep into the tanh's flat ends (mu_abs large); log_std tells which.
+        # pushed deep into the tanh's flat ends (mu_abs large); log_std tells which. It is
+        # the entropy that V's target weighs with α (for v_target="gaussian", that of the
+        # unsquashed Gaussian: 11.35 nats at σ = 1 in 8 dimensions).
         return {"loss_q": l_q.item(), "loss_v": l_v.item(), "loss_pi": l_pi.item(),
-                "entropy": -logp_new.mean().item(), "mu_abs": mu.abs().mean().item(),
+                "entropy": -logp_v.mean().item(), "mu_abs": mu.abs().mean().item(),
                 "log_std": log_std.mean().item(), "q_mean": q.mean().item(),
                 "q_max": q.max().item(), "v_mean": v.mean().item(), "grad_q": grad_q,
                 "grad_v": grad_v, "grad_pi": grad_pi}
 
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
-    def act(self, o, deterministic=False):
-        """a ~ π(·|s), or tanh(μ(s)) when deterministic (validation)."""
+    def act(self, o, deterministic=False, noise=None):
+        """a ~ π(·|s), or tanh(μ(s)) when deterministic (validation); given exploration
+        noise, tanh(μ(s)) + noise clipped to [−1, 1] (explore="ou", the authors' code)."""
         a, _ = self.pi(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device),
-                       deterministic)
-        return a.cpu().numpy()
+                       deterministic or noise is not None)
+        a = a.cpu().numpy()
+        return a if noise is None else np.clip(a + noise, -1.0, 1.0)
 
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: tanh(μ(s))."""
@@ -278,14 +352,19 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
     agent = SAC(run.obs_dim, run.act_dim, cfg)
     buf = ReplayBuffer(run.obs_dim, run.act_dim, cfg.buffer_size, cfg.device)
+    # explore="ou": as DDPG, the OU state starts afresh at every episode (not checkpointed).
+    noise = OUNoise(run.act_dim, 0.0, OU_THETA, OU_SIGMA, 1.0, run.rng) \
+        if cfg.explore == "ou" else None
     o = run.start(agent=agent, buffer=buf)                                # plumbing
     for _ in run.steps(agent.policy, LOGGED):                             # plumbing
-        a = agent.act(o)
+        a = agent.act(o) if noise is None else agent.act(o, noise=noise())
         o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
         # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
         # episode was cut short, not ended: V'(s') still counts in the backup.
         buf.store(o, a, r, o2, terminated)
         o = o_next
+        if noise is not None and (terminated or truncated):
+            noise.reset()
         if buf.n >= cfg.update_after:
             run.record(agent.update(buf.sample(cfg.batch_size, run.rng)))
     return run.finish()

@@ -89,7 +89,7 @@ def measure(algo, steps):
     """Per env step: seconds of simulation, of update, of the rest; per validation: seconds
     and env steps. One short run of the algorithm's train()."""
     torch.set_num_threads(1)
-    config_class, agent_class, train = ALGOS[algo]
+    config_class, agent_class, train, _ = ALGOS[algo]
     timer = Timer()
     update, validate, step_sim = agent_class.update, common.validate, pybullet.stepSimulation
 
@@ -151,7 +151,7 @@ def kept_validation_steps(runs, algo):
     """Mean env steps of all the validations of one kept Fig. 5a run of algo: the sum of
     its progress.csv's eval_length (a mean per validation) times its episodes."""
     folders = sorted(Path(runs).glob(f"{algo}-*"))
-    episodes = ALGOS[algo][0]().eval_episodes
+    episodes = ALGOS[algo].config().eval_episodes
     return sum(sum(row["eval_length"] for row in read_progress(folder)) * episodes
                for folder in folders) / len(folders)
 
@@ -160,7 +160,7 @@ def run_time(cost, algo, validation):
     """Seconds of one Fig. 5a run of `algo` from per-step costs (whole steps) and a
     validation's cost."""
     steps = FIG5A[algo]
-    cfg = ALGOS[algo][0]()
+    cfg = ALGOS[algo].config()
     return (steps * (cost["sim_full"] + cost["update"] + cost["rest"])
             + steps // cfg.eval_every * validation)
 
@@ -182,7 +182,7 @@ def main():
     parser.add_argument("--runs", type=Path, default=Path("docs/results/runs/fig5a"),
                         help="kept Fig. 5a runs whose validation episode lengths to count")
     args = parser.parse_args()
-    first_update = max(getattr(ALGOS[algo][0](), "update_after", 0) for algo in FIG5A)
+    first_update = max(getattr(ALGOS[algo].config(), "update_after", 0) for algo in FIG5A)
     if args.steps <= first_update:
         parser.error(f"--steps must be more than {first_update}, the steps before the first "
                      f"update, got {args.steps}")
@@ -217,7 +217,7 @@ def main():
                               ("validations at their upper bound", "bound")):
         runs, per_algo = [], {}
         for algo, c in costs.items():
-            n_val = FIG5A[algo] // ALGOS[algo][0]().eval_every
+            n_val = FIG5A[algo] // ALGOS[algo].config().eval_every
             v = c["validation_full"] * (kept[algo] / n_val if validation == "kept"
                                         else c["episodes"] * EPISODE_LIMIT)
             per_algo[algo] = (run_time(c, algo, v), n_val * v)

@@ -106,7 +106,7 @@ def fake_run(folder, algo="sac", **config):
     folder.mkdir()
     (folder / "config.json").write_text(json.dumps({
         "algo": algo, "env": "Laelaps-Ramp10-v0",
-        "config": dataclasses.asdict(ALGOS[algo][0](**config))}))
+        "config": dataclasses.asdict(ALGOS[algo].config(**config))}))
     return folder
 
 
