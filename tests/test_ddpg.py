@@ -138,3 +138,34 @@ def test_lillicraps_options_weight_decay_and_final_layer_init():
 def test_adabound_closes_in_on_the_final_lr_of_the_config():
     agent = DDPG(4, 2, DDPGConfig(hidden=(16, 16), optimizer="adabound", final_lr=0.01))
     assert agent.pi_opt.param_groups[0]["final_lr"] == 0.01
+
+
+# --- The authors' DDPG (AUTHORS: mastns/Laelaps2_DDPG) ------------------------------------------
+def test_authors_critic_joins_the_action_after_its_first_layer():
+    critic = ddpg.Critic(3, 2, (5, 4), action_layer="hidden")
+    first, second = [m for m in critic.modules() if isinstance(m, torch.nn.Linear)][:2]
+    assert first.in_features == 3 and second.in_features == 5 + 2
+    o, a = torch.randn(6, 3), torch.randn(6, 2)
+    h = torch.relu(first(o))
+    by_hand = critic.q(torch.cat([h, a], dim=-1)).squeeze(-1)
+    torch.testing.assert_close(critic(o, a), by_hand)
+    # The paper's layout takes both at the input, and old checkpoints' keys are kept.
+    assert set(ddpg.Critic(3, 2, (5, 4)).state_dict()) == {f"q.{i}.{w}" for i in (0, 2, 4)
+                                                          for w in ("weight", "bias")}
+
+
+def test_authors_ddpg_stores_the_noisy_action_unclipped():
+    agent = DDPG(2, 1, DDPGConfig(hidden=(8,), **ddpg.AUTHORS))
+    o = np.zeros(2, dtype=np.float32)
+    mu = agent.act(o)
+    assert agent.act(o, noise=np.array([3.0])) == pytest.approx(mu + 3.0)
+    paper = DDPG(2, 1, DDPGConfig(hidden=(8,)))
+    assert paper.act(o, noise=np.array([3.0])) == pytest.approx([1.0])
+
+
+def test_authors_ddpg_learning_rates_are_both_1e_4_and_it_trains():
+    cfg = DDPGConfig(total_steps=400, eval_every=200, update_after=100, **SMALL, **ddpg.AUTHORS)
+    assert (cfg.lr_pi, cfg.lr_q) == (1e-4, 1e-4)
+    rows = train(PointToOrigin, cfg)
+    assert [r["step"] for r in rows] == [200, 400]
+    assert all(np.isfinite(r["eval_return"]) for r in rows)

@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 import torch
 
+from algos import ppo as ppo_module
 from algos.common import WALL_CLOCK
-from algos.ppo import PPO, PPOConfig, Rollout, gae, loss_pi, loss_v, train
+from algos.ppo import AUTHORS, PPO, PPOConfig, Rollout, gae, lapan_log_prob, loss_pi, loss_v, train
 from tests.toy_env import PointToOrigin
 
 
@@ -168,3 +169,76 @@ def test_the_diagnostics_of_an_update_are_what_they_say():
     stats, _ = one_update()
     assert stats["approx_kl"] >= 0 and 0 <= stats["clip_frac"] <= 1
     assert stats["explained_variance"] <= 1 and stats["grad_pi"] > 0 and stats["grad_v"] > 0
+
+
+# --- The authors' PPO (AUTHORS: Lapan's book code) -----------------------------------------------
+def test_lapan_log_prob_by_hand_per_dimension():
+    mu, log_std = torch.tensor([[0.2, -0.1]]), torch.tensor([np.log(0.5), 0.0])
+    a = torch.tensor([[0.7, 0.3]])
+    # exp(log σ) is taken as the variance v: −(μ − a)²/(2v) − ½ log(2π v), per dimension.
+    by_hand = [-(0.5 ** 2) / (2 * 0.5) - 0.5 * np.log(2 * np.pi * 0.5),
+               -(0.4 ** 2) / 2 - 0.5 * np.log(2 * np.pi)]
+    assert lapan_log_prob(mu, log_std, a)[0].tolist() == pytest.approx(by_hand)
+
+
+def test_lapan_log_prob_quirk_agrees_with_the_sampled_gaussian_only_at_sigma_one():
+    mu, a = torch.zeros(1, 1), torch.tensor([[0.3]])
+    sampled_with = lambda s: torch.distributions.Normal(0.0, s).log_prob(a).squeeze()
+    at_one = lapan_log_prob(mu, torch.zeros(1), a).squeeze()
+    torch.testing.assert_close(at_one, sampled_with(1.0))
+    # At σ = 0.5 the agent samples from N(0, 0.5²) but the helper scores N(0, 0.5): the
+    # density of a variance of 0.5, a standard deviation of 0.71.
+    half = lapan_log_prob(mu, torch.tensor([float(np.log(0.5))]), a).squeeze()
+    torch.testing.assert_close(half, sampled_with(0.5 ** 0.5))
+    assert abs(half - sampled_with(0.5)) > 0.1
+    # The clamp acts on the variance, in the first term only.
+    tiny = lapan_log_prob(mu, torch.tensor([-20.0]), a).squeeze()
+    assert tiny.item() == pytest.approx(-0.09 / 2e-3 - 0.5 * (np.log(2 * np.pi) - 20.0))
+
+
+def test_lapan_ratio_and_clip_are_per_dimension():
+    # Two dimensions, ratios 1.5 and 0.5: clipped per dimension to 1.2 and 0.8 (adv > 0:
+    # min(1.5, 1.2) = 1.2, min(0.5, 0.8) = 0.5), mean 0.85. The joint ratio 0.75 gives 0.75.
+    logp = torch.log(torch.tensor([[1.5, 0.5]]))
+    assert loss_pi(logp, torch.zeros(1, 2), torch.ones(1), 0.2).item() == pytest.approx(-0.85)
+    assert loss_pi(logp.sum(-1), torch.zeros(1), torch.ones(1), 0.2).item() == pytest.approx(-0.75)
+
+
+def test_authors_actor_has_tanh_mu_sigma_one_and_stores_the_clipped_action():
+    agent = PPO(4, 2, PPOConfig(hidden=(8,), **AUTHORS))
+    assert torch.equal(agent.pi.log_std.detach(), torch.zeros(2))
+    assert isinstance(agent.pi.mu[-1], torch.nn.Tanh)
+    torch.manual_seed(0)
+    actions = [agent.act(np.zeros(4, dtype=np.float32)) for _ in range(200)]
+    assert max(np.abs(a).max() for a, _ in actions) == 1.0          # σ = 1: some are clipped
+    a, logp = actions[0]
+    expected = lapan_log_prob(agent.pi.mu(torch.zeros(4)), agent.pi.log_std, torch.as_tensor(a))
+    assert logp == pytest.approx(expected.detach().numpy())        # of the stored action
+
+
+def test_authors_advantages_are_normalised_over_the_rollout_and_minibatches_in_order(monkeypatch):
+    seen = []
+    monkeypatch.setattr(ppo_module, "loss_pi",
+                        lambda logp, old, adv, eps: seen.append(adv.clone()) or (logp * 0).sum())
+    cfg = PPOConfig(rollout_steps=8, minibatch_size=4, epochs=2, **AUTHORS)
+    agent, rollout = PPO(2, 1, cfg), Rollout(2, 1, 8, 1)
+    rng = np.random.default_rng(0)
+    for t in range(8):
+        o = np.full(2, float(t), dtype=np.float32)
+        a, logp = agent.act(o)
+        rollout.store(o, a, float(t), o, False, False, logp)
+    agent.update(rollout, rng)
+    assert len(seen) == 4
+    torch.testing.assert_close(seen[0], seen[2])                     # in order, each epoch
+    whole = torch.cat(seen[:2])
+    assert whole.mean().item() == pytest.approx(0.0, abs=1e-6)       # over the rollout,
+    assert whole.std().item() == pytest.approx(1.0, abs=1e-5)        # not per minibatch
+    assert abs(seen[0].mean().item()) > 0.1
+
+
+def test_authors_ppo_trains_the_toy_task_to_the_end():
+    cfg = PPOConfig(total_steps=512, rollout_steps=128, eval_every=256, eval_episodes=2,
+                    epochs=2, **AUTHORS)
+    rows = train(PointToOrigin, cfg)
+    assert [r["step"] for r in rows] == [256, 512]
+    assert all(np.isfinite(r["eval_return"]) for r in rows)

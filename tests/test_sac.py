@@ -1,13 +1,15 @@
 """SAC with a V network ([18], paper 3.3): the squash correction, losses by hand, one full
 update on CPU, learning, determinism, resume."""
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
-from algos.common import WALL_CLOCK
-from algos.sac import (SAC, SACConfig, loss_pi, loss_q, loss_v, policy_regularization,
-                       squashed_log_prob, train)
-from tests.toy_env import PointToOrigin, after_one_update
+from algos.common import WALL_CLOCK, config_from_dict
+from algos.sac import (AUTHORS, SAC, SACConfig, gaussian_sample, loss_pi, loss_pi_deterministic,
+                       loss_q, loss_v, policy_regularization, squashed_log_prob, train)
+from tests.toy_env import PointToOrigin, after_one_update, random_batch
 
 SMALL = dict(hidden=(64, 64), tau=0.005, inv_alpha=20.0, eval_episodes=5)
 
@@ -169,3 +171,94 @@ def test_policy_regularization_by_hand_and_only_when_asked():
     plain, stats = policy(0.0)
     assert not torch.equal(plain, policy(1.0)[0])
     assert stats["mu_abs"] >= 0 and stats["q_max"] >= stats["q_mean"]
+
+
+# --- The SAC the authors' code ran (AUTHORS: Lapan's book code) ----------------------------------
+def authors_agent(obs_dim=4, act_dim=2, **changes):
+    return SAC(obs_dim, act_dim, SACConfig(hidden=(16, 16), **{**AUTHORS, **changes}))
+
+
+def test_authors_sigma_is_one_and_no_update_changes_it():
+    torch.manual_seed(0)
+    agent = authors_agent()
+    for _ in range(5):
+        stats = agent.update(random_batch(n=32))
+    assert torch.equal(agent.pi.log_std, torch.zeros(2)), (
+        "log σ moved: in the authors' code it is a parameter that no loss reaches, so σ = 1 "
+        "for the whole run and the policy's entropy cannot collapse")
+    # The entropy logged is that of N(ã; tanh μ, 1) in 2 dimensions: 2 · ½ log(2πe) on
+    # average, estimated from one batch of 32 samples.
+    assert stats["entropy"] == pytest.approx(np.log(2 * np.pi * np.e), abs=0.6)
+    assert stats["log_std"] == 0.0
+
+
+def test_authors_actor_gradient_is_the_deterministic_policy_gradient_at_mu():
+    # Eq. (5) of DDPG: ∇_θ J = −1/N Σ ∇_a Q1(s, a)|_{a = tanh μ(s)} ∇_θ tanh μ(s).
+    torch.manual_seed(0)
+    agent, batch = authors_agent(), random_batch(n=16)
+    _, _, mu, _ = agent.pi.sample(batch["o"])
+    params = [p for p in agent.pi.parameters() if p.requires_grad]
+    got = torch.autograd.grad(loss_pi_deterministic(agent.qs[0], batch, mu), params,
+                              retain_graph=True)
+    a = torch.tanh(mu).detach().requires_grad_(True)
+    dq_da, = torch.autograd.grad(agent.qs[0](batch["o"], a).sum(), a)
+    expected = torch.autograd.grad(torch.tanh(mu), params, grad_outputs=-dq_da / len(a),
+                                   retain_graph=True)
+    for g, e in zip(got, expected):
+        torch.testing.assert_close(g, e)
+    # Q2 plays no part: doubling it changes nothing.
+    with torch.no_grad():
+        for p in agent.qs[1].parameters():
+            p.mul_(2.0)
+    again = torch.autograd.grad(loss_pi_deterministic(agent.qs[0], batch, mu), params)
+    assert all(torch.equal(g, h) for g, h in zip(got, again))
+
+
+def test_authors_v_target_takes_an_unsquashed_gaussian_sample_and_its_density():
+    torch.manual_seed(0)
+    mu, log_std = torch.full((20_000, 1), 2.0), torch.zeros(20_000, 1)
+    a, logp = gaussian_sample(mu, log_std)
+    assert a.mean().item() == pytest.approx(np.tanh(2.0), abs=0.03)   # centred on tanh μ
+    assert (a.abs() > 1).float().mean() > 0.4                        # no squashing
+    expected = torch.distributions.Normal(torch.tanh(mu), 1.0).log_prob(a).sum(-1)
+    torch.testing.assert_close(logp, expected)                       # no tanh correction
+    # By hand, σ = e⁻¹: log N(ã; m, σ) = −½ ((ã − m)/σ)² − log σ − ½ log 2π.
+    a, logp = gaussian_sample(mu[:3], torch.full((3, 1), -1.0))
+    xi = ((a - np.tanh(2.0)) * np.e).squeeze(-1)
+    torch.testing.assert_close(logp, -0.5 * xi ** 2 + 1.0 - 0.5 * float(np.log(2 * np.pi)))
+
+
+def test_authors_v_target_uses_the_minimum_of_the_twin_q_networks():
+    class Plus(torch.nn.Module):
+        def forward(self, o, a):
+            return SumQ()(o, a) + 1.0
+    l_two, _ = loss_v(ConstV(1.0), [Plus(), SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    l_one, _ = loss_v(ConstV(1.0), [SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    assert l_two.item() == pytest.approx(l_one.item())
+
+
+def test_authors_exploration_is_the_tanh_mean_plus_noise_clipped():
+    agent = authors_agent()
+    o = np.array([0.3, -0.2, 0.1, 0.0], dtype=np.float32)
+    mean = agent.act(o, deterministic=True)
+    noise = np.array([0.25, -5.0])
+    assert agent.act(o, noise=noise) == pytest.approx(np.clip(mean + noise, -1, 1))
+
+
+def test_each_authors_field_alone_changes_the_update_and_the_preset_is_a_valid_config():
+    for name, network in (("actor_loss", "pi"), ("v_target", "v")):
+        plain, _ = after_one_update(lambda: SAC(4, 2, SACConfig(hidden=(16, 16))), network)
+        changed, _ = after_one_update(
+            lambda: SAC(4, 2, SACConfig(hidden=(16, 16), **{name: AUTHORS[name]})), network)
+        assert not torch.equal(plain, changed), name
+    # A run folder made before these fields existed loads with the paper's forms.
+    old = {k: v for k, v in dataclasses.asdict(SACConfig()).items() if k not in AUTHORS
+           or k.startswith(("lr_", "two_q"))}
+    assert config_from_dict(SACConfig, old) == SACConfig()
+
+
+def test_authors_sac_trains_the_toy_task_with_sigma_fixed():
+    cfg = SACConfig(total_steps=600, eval_every=300, update_after=100, **{**SMALL, **AUTHORS})
+    rows = train(PointToOrigin, cfg)
+    assert [r["log_std"] for r in rows] == [0.0, 0.0]
+    assert all(np.isfinite(r["eval_return"]) for r in rows)
