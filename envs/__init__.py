@@ -9,11 +9,14 @@
     | Laelaps-Flat-v0          | flat       | 30                        |
     | Laelaps-Ramp15-v0        | ramp15     | 30                        |
     | Laelaps-Downhill10-v0    | downhill10 | 30                        |
+    | Laelaps-Ramp10-Authors-v0| ramp10     | 30, the authors' code's reward and y_c range |
+
+(ENV_OPTIONS: the constructor arguments an id adds to its scenario.)
 """
 import gymnasium as gym
 from gymnasium.envs.registration import register
 
-from envs.laelaps_env import LaelapsEnv
+from envs.laelaps_env import AUTHORS_Y_C_RANGE, LaelapsEnv
 from robot.params import LEG_NAMES
 
 ENV_IDS = {
@@ -23,11 +26,14 @@ ENV_IDS = {
     "Laelaps-Flat-v0": ("flat", 30),
     "Laelaps-Ramp15-v0": ("ramp15", 30),
     "Laelaps-Downhill10-v0": ("downhill10", 30),
+    "Laelaps-Ramp10-Authors-v0": ("ramp10", 30),
 }
+ENV_OPTIONS = {"Laelaps-Ramp10-Authors-v0": {"reward": "authors", "y_c_range": AUTHORS_Y_C_RANGE}}
 
 for _env_id, (_scenario, _steps) in ENV_IDS.items():
     register(id=_env_id, entry_point="envs.laelaps_env:LaelapsEnv",
-             kwargs={"scenario": _scenario}, max_episode_steps=_steps)
+             kwargs={"scenario": _scenario, **ENV_OPTIONS.get(_env_id, {})},
+             max_episode_steps=_steps)
 
 
 
@@ -45,4 +51,4 @@ def registered_env_id(env_id):
     return env_id
 
 
-__all__ = ["ENV_IDS", "LEG_NAMES", "LaelapsEnv", "registered_env_id"]
+__all__ = ["ENV_IDS", "ENV_OPTIONS", "LEG_NAMES", "LaelapsEnv", "registered_env_id"]

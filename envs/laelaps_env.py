@@ -13,6 +13,7 @@ Action (8, in [-1, 1]): the ellipse centres [x_c1, y_c1, ..., x_c4, y_c4] in eac
 hip frame, legs in the order LF, RF, LH, RH:
     x_c = 0.1 · a_x              ∈ [-0.1, 0.1] m      (paper 3.1)
     y_c = -0.535 + 0.015 · a_y   ∈ [-0.55, -0.52] m   (paper 3.1)
+(y_c_range=(-0.55, -0.50): the authors' code's range, -0.525 + 0.025 · a_y.)
 Finite values outside [-1, 1] are clipped; non-finite values or a wrong shape raise.
 
 One step holds the action for `action_duration` s of simulated time (1 s, as in the
@@ -21,7 +22,10 @@ PIDs run (robot/sim.py).
 
 Reward, eq. (4), from the whole robot's CoM:
     r = w_f (x_t − x_{t−1}) − w_d (y_t − y_{t−1}),   w_f = 1, w_d = 2
-With reward="earlier", the authors' earlier variant: w_f Δx / cos(ramp pitch) − w_d |Δy|.
+With reward="authors", the authors' code's (laelaps_env_ellipse.py, reward()):
+    r = w_f (|x_t| − |x_{t−1}|) / cos(ramp pitch) − w_d (|y_t| − |y_{t−1}|),
+a change of the distance from the centre line, not of y itself; their −1 when the IK
+fails never occurs here, as every action of the box is within the legs' reach (tested).
 
 Terminated when |roll| > 0.3, |pitch| > 0.3 + |ground pitch|, |yaw| > 0.2 rad, |y| > 0.2 m,
 the physics state is not finite, or the goal is reached (the CoM has come
@@ -44,9 +48,11 @@ from envs.terrain import SCENARIOS, build_terrain
 from robot.params import LEG_NAMES
 from robot.sim import DEFAULT_PHYSICS_DT, SOLVER_ITERATIONS, Laelaps
 
-# Action bounds of the paper, section 3.1.
+# Action bounds of the paper, section 3.1, and the authors' code's y_c range
+# (laelaps_env_ellipse.py: y_low = -0.55, y_high = -0.50).
 X_C_RANGE = (-0.1, 0.1)
 Y_C_RANGE = (-0.55, -0.52)
+AUTHORS_Y_C_RANGE = (-0.55, -0.50)
 # Termination thresholds of the authors' earlier code.
 MAX_ROLL, MAX_PITCH_OVER_SLOPE, MAX_YAW, MAX_LATERAL = 0.3, 0.3, 0.2, 0.2
 # Termination is checked inside the step, as in the authors' env (its loop checks at every
@@ -69,25 +75,33 @@ X_MID, X_HALF = np.mean(X_C_RANGE), np.ptp(X_C_RANGE) / 2
 Y_MID, Y_HALF = np.mean(Y_C_RANGE), np.ptp(Y_C_RANGE) / 2
 
 
-def action_to_centres(action):
+def _mid_half(y_c_range):
+    return (Y_MID, Y_HALF) if y_c_range == Y_C_RANGE else (np.mean(y_c_range),
+                                                           np.ptp(y_c_range) / 2)
+
+
+def action_to_centres(action, y_c_range=Y_C_RANGE):
     """Map an action in [-1, 1]^8 to (x_c, y_c), four centres each, m."""
     a = np.asarray(action, dtype=float).reshape(4, 2)
-    return X_MID + X_HALF * a[:, 0], Y_MID + Y_HALF * a[:, 1]
+    y_mid, y_half = _mid_half(y_c_range)
+    return X_MID + X_HALF * a[:, 0], y_mid + y_half * a[:, 1]
 
 
-def centres_to_action(x_c, y_c):
+def centres_to_action(x_c, y_c, y_c_range=Y_C_RANGE):
     """The action that puts the four ellipse centres at (x_c, y_c): the inverse map."""
-    a = np.stack([(np.asarray(x_c) - X_MID) / X_HALF, (np.asarray(y_c) - Y_MID) / Y_HALF], axis=1)
+    y_mid, y_half = _mid_half(y_c_range)
+    a = np.stack([(np.asarray(x_c) - X_MID) / X_HALF, (np.asarray(y_c) - y_mid) / y_half], axis=1)
     return np.clip(a.ravel(), -1.0, 1.0).astype(np.float32)
 
 
 # Eq. (4): r = w_f (x_t − x_{t−1}) − w_d (y_t − y_{t−1})
+# The authors' code: r = w_f (|x_t| − |x_{t−1}|) / cos(slope) − w_d (|y_t| − |y_{t−1}|)
 def reward_terms(com, com_prev, w_f=1.0, w_d=2.0, variant="paper", slope=0.0):
     """The forward and drift terms of the reward (their sum is the reward)."""
-    dx, dy = com[0] - com_prev[0], com[1] - com_prev[1]
     if variant == "paper":
-        return w_f * dx, -w_d * dy
-    return w_f * dx / math.cos(slope), -w_d * abs(dy)      # the authors' earlier code
+        return w_f * (com[0] - com_prev[0]), -w_d * (com[1] - com_prev[1])
+    return (w_f * (abs(com[0]) - abs(com_prev[0])) / math.cos(slope),
+            -w_d * (abs(com[1]) - abs(com_prev[1])))
 
 
 class LaelapsEnv(gym.Env):
@@ -97,11 +111,15 @@ class LaelapsEnv(gym.Env):
 
     def __init__(self, scenario="ramp10", action_duration=1.0, reward="paper", w_f=1.0,
                  w_d=2.0, render_mode=None, gait=TROT, sample_every=None,
-                 physics_dt=DEFAULT_PHYSICS_DT, solver_iterations=SOLVER_ITERATIONS):
+                 physics_dt=DEFAULT_PHYSICS_DT, solver_iterations=SOLVER_ITERATIONS,
+                 y_c_range=Y_C_RANGE):
         if scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}")
-        if reward not in ("paper", "earlier"):
-            raise ValueError(f"reward must be 'paper' or 'earlier', got {reward!r}")
+        if reward not in ("paper", "authors"):
+            raise ValueError(f"reward must be 'paper' or 'authors', got {reward!r}")
+        if tuple(y_c_range) not in (Y_C_RANGE, AUTHORS_Y_C_RANGE):
+            raise ValueError(f"y_c_range must be the paper's {Y_C_RANGE} or the authors' code's "
+                             f"{AUTHORS_Y_C_RANGE}, got {y_c_range!r}")
         if not action_duration > 0:
             raise ValueError(f"action_duration must be positive, got {action_duration!r}")
         if render_mode not in (None, *self.metadata["render_modes"]):
@@ -111,6 +129,7 @@ class LaelapsEnv(gym.Env):
         self.goal_distance = self.scenario.goal_distance
         self.action_duration, self.reward_variant = action_duration, reward
         self.w_f, self.w_d, self.gait = w_f, w_d, gait
+        self.y_c_range = tuple(y_c_range)
         self.render_mode, self.sample_every = render_mode, sample_every
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
@@ -159,7 +178,7 @@ class LaelapsEnv(gym.Env):
 
     def step(self, action):
         action = self._check_action(action)
-        x_c, y_c = action_to_centres(action)
+        x_c, y_c = action_to_centres(action, self.y_c_range)
         robot = self.robot
         targets = trot_targets(robot.t + self.gait_phase, self.n_ticks, robot.physics_dt, x_c, y_c,
                                self.gait)
@@ -195,7 +214,8 @@ class LaelapsEnv(gym.Env):
         """One GUI slider per ellipse centre coordinate, in metres, starting at neutral."""
         c = self.robot.client
         self._sliders = [(p.addUserDebugParameter(f"{leg} x_c", *X_C_RANGE, X_MID, physicsClientId=c),
-                          p.addUserDebugParameter(f"{leg} y_c", *Y_C_RANGE, Y_MID, physicsClientId=c))
+                          p.addUserDebugParameter(f"{leg} y_c", *self.y_c_range,
+                                                  np.mean(self.y_c_range), physicsClientId=c))
                          for leg in LEG_NAMES]
 
     def slider_action(self):
@@ -203,7 +223,7 @@ class LaelapsEnv(gym.Env):
         c = self.robot.client
         values = np.array([[p.readUserDebugParameter(s, physicsClientId=c) for s in pair]
                            for pair in self._sliders])
-        return centres_to_action(values[:, 0], values[:, 1])
+        return centres_to_action(values[:, 0], values[:, 1], self.y_c_range)
 
     def is_open(self):
         """False once the GUI window has been closed."""

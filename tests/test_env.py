@@ -1,4 +1,6 @@
 """The slope-handling env: spaces, action mapping, reward (eq. 4), termination, faults."""
+import itertools
+
 import gymnasium as gym
 import numpy as np
 import pybullet as p
@@ -6,8 +8,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import envs
-from envs.laelaps_env import (INIT_Y_NOISE, INIT_YAW_NOISE, LaelapsEnv, action_to_centres,
-                               reward_terms)
+from envs.gait import trot_targets
+from envs.laelaps_env import (AUTHORS_Y_C_RANGE, INIT_Y_NOISE, INIT_YAW_NOISE, Y_C_RANGE,
+                              LaelapsEnv, action_to_centres, centres_to_action, reward_terms)
 
 NEUTRAL = np.zeros(8, dtype=np.float32)
 
@@ -59,18 +62,51 @@ def test_reward_is_eq_4_recomputed_from_the_com_over_an_episode():
     env.close()
 
 
-def test_literal_drift_term_rewards_drifting_right_and_earlier_variant_punishes_both():
+def test_literal_drift_term_rewards_drifting_right_and_authors_variant_punishes_both():
     right, left = np.array([0.0, -0.1, 0]), np.array([0.0, 0.1, 0])
     origin = np.zeros(3)
     assert sum(reward_terms(right, origin)) > 0 > sum(reward_terms(left, origin))
-    assert sum(reward_terms(right, origin, variant="earlier")) == \
-        sum(reward_terms(left, origin, variant="earlier")) == pytest.approx(-0.2)
+    assert sum(reward_terms(right, origin, variant="authors")) == \
+        sum(reward_terms(left, origin, variant="authors")) == pytest.approx(-0.2)
 
 
-def test_earlier_variant_measures_progress_along_the_slope():
-    forward, _ = reward_terms(np.array([1.0, 0, 0]), np.zeros(3), variant="earlier",
+def test_authors_drift_term_is_the_change_of_the_distance_from_the_centre_line():
+    # −w_d (|y_t| − |y_{t−1}|): coming back towards y = 0 earns a reward, from either side;
+    # a step across the line from y = −0.05 to y = +0.03 earns 2 · 0.02 (|Δy| would cost 0.16).
+    for y_prev, y in ((0.1, 0.05), (-0.1, -0.05)):
+        _, drift = reward_terms(np.array([0.0, y, 0]), np.array([0.0, y_prev, 0]), variant="authors")
+        assert drift == pytest.approx(0.1)
+    _, across = reward_terms(np.array([0.0, 0.03, 0]), np.array([0.0, -0.05, 0]), variant="authors")
+    assert across == pytest.approx(0.04)
+
+
+def test_authors_variant_measures_progress_along_the_slope():
+    forward, _ = reward_terms(np.array([1.0, 0, 0]), np.zeros(3), variant="authors",
                               slope=np.radians(10))
     assert forward == pytest.approx(1 / np.cos(np.radians(10)))
+
+
+def test_authors_y_c_range_and_the_authors_env_id():
+    x_c, y_c = action_to_centres(np.array([0, -1, 0, 1, 0, 0, 0, 0.5]), AUTHORS_Y_C_RANGE)
+    np.testing.assert_allclose(y_c, [-0.55, -0.50, -0.525, -0.5125])
+    np.testing.assert_allclose(centres_to_action(x_c, y_c, AUTHORS_Y_C_RANGE),
+                               [0, -1, 0, 1, 0, 0, 0, 0.5], atol=1e-6)
+    env = gym.make("Laelaps-Ramp10-Authors-v0")
+    assert (env.unwrapped.reward_variant, env.unwrapped.y_c_range) == ("authors", AUTHORS_Y_C_RANGE)
+    _, info = env.reset(seed=0)
+    _, _, _, _, info = env.step(np.tile([0.0, 1.0], 4))
+    np.testing.assert_allclose(info["toe_centres"][1::2], -0.50)
+    env.close()
+
+
+@pytest.mark.parametrize("y_c_range", [Y_C_RANGE, AUTHORS_Y_C_RANGE])
+def test_every_action_of_the_box_is_within_the_legs_reach(y_c_range):
+    # The authors' reward is −1 when their IK fails; here it cannot: the IK reaches every
+    # toe target of a step at each corner of the action box (leg_ik raises otherwise).
+    for corner in itertools.product((-1.0, 1.0), repeat=2):
+        x_c, y_c = action_to_centres(np.tile(corner, 4), y_c_range)
+        targets = trot_targets(0.0, 400, 0.0025, x_c, y_c)
+        assert np.all(np.isfinite(targets))
 
 
 def test_neutral_trot_on_flat_ground_ends_within_a_centimetre_past_the_goal(flat):
