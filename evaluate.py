@@ -10,7 +10,7 @@
 
 Figures, each from real runs (`RUNS` are run folders; curves are grouped by algorithm):
     python evaluate.py RUNS --summary                   # first step at the top, best, last
-    python evaluate.py RUNS --fig5a fig5a.png           # learning curves, mean and 95 % band
+    python evaluate.py RUNS --fig5a fig5a.png           # learning curves: mean, band (--band)
     python evaluate.py runs/fig4a/* --fig4 fig4a.png    # one curve per value of a --sweep
     python evaluate.py RUNS --fig5b fig5b.png           # CoM paths on the varying ramp
     python evaluate.py RUN_DIR --fig6 fig6              # long ramp: fig6a.png and fig6b.png
@@ -24,6 +24,7 @@ import argparse
 import dataclasses
 import io
 import json
+import math
 import os
 import signal
 import stat
@@ -236,8 +237,22 @@ def evaluate(policy, env_id, episodes, seed, video=None, gui=False):
     env.close()
     mean = np.mean([r["return"] for r in results])
     goals = sum(r["reached_goal"] for r in results)
-    print(f"mean return {mean:.3f}; reached the goal {goals}/{episodes}")
+    low, high = wilson_interval(goals, episodes)
+    print(f"mean return {mean:.3f}; reached the goal {goals}/{episodes} "
+          f"(95 % interval of the rate: {low:.2f}-{high:.2f})")
     return results
+
+
+def wilson_interval(k, n, z=1.96):
+    """Wilson's score interval for a rate from k successes in n trials (95 % for z = 1.96).
+
+    Unlike k/n ± z √(p(1−p)/n), it stays inside [0, 1] and is not empty at k = 0 or n:
+    with 20 episodes a goal rate of 0.55 carries an interval of 0.34-0.74.
+    """
+    p, z2 = k / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def write_video(frames, path):
@@ -255,10 +270,19 @@ def write_video(frames, path):
 
 # --- Figures ---------------------------------------------------------------------------------
 def group_by_algo(run_dirs):
+    """Runs grouped by algorithm, and by variant: "sac" (the paper's equations, or other
+    changes) apart from "sac (authors' code)" (every field of --preset authors)."""
     groups = defaultdict(list)
     for run_dir in run_dirs:
-        groups[read_settings(run_dir)["algo"]].append(run_dir)
+        settings = read_settings(run_dir)
+        groups[variant_label(settings["algo"], settings["config"])].append(run_dir)
     return dict(sorted(groups.items()))
+
+
+def variant_label(algo, cfg):
+    authors = ALGOS[algo].authors
+    return f"{algo} (authors' code)" if all(getattr(cfg, k) == v for k, v in authors.items()) \
+        else algo
 
 
 def group_by_setting(run_dirs):
@@ -402,7 +426,12 @@ def parser():
                    help="first step at the top, best and last validation return of RUNS")
     p.add_argument("--fig4", metavar="PNG",
                    help="learning curves of RUNS grouped by the config field they differ in")
-    p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm")
+    p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm "
+                                                  "(and by variant: the paper's equations or "
+                                                  "the authors' code)")
+    p.add_argument("--band", choices=sorted(plots.BANDS),
+                   help="the band of --fig5a and --fig4: range (default), from the lowest to "
+                        "the highest run; t, the 95 %% t interval of the mean (the paper's)")
     p.add_argument("--fig5b", metavar="PNG", help="CoM paths of RUNS (default env: varying ramp)")
     p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
     p.add_argument("--export-policy", metavar="FILE.pt",
@@ -480,6 +509,8 @@ def check_args(args):
         raise UsageError(f"{' and '.join(modes)} do different things: give one of them")
     if (args.policy or args.interactive) and args.runs:
         raise UsageError(f"{modes[0]} takes no run folder")
+    if args.band and not (args.fig5a or args.fig4):
+        raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
     if figures and (args.video or args.gui):
         raise UsageError("--video and --gui show a rollout of one run, not a figure")
     if args.fig6 and len(args.runs) != 1:
@@ -536,7 +567,8 @@ def main(argv=None):
                                     (args.fig4, group_by_setting, {})):
             if path:
                 try:
-                    plots.learning_curves(groups(args.runs), path, **extra)
+                    plots.learning_curves(groups(args.runs), path, band=args.band or "range",
+                                          **extra)
                 except ValueError as err:       # the runs share no validation step
                     raise UsageError(f"{path}: {err}") from None
                 print(f"wrote {path}")

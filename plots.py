@@ -48,23 +48,35 @@ def t_quantile(p, dof):
     return (low + high) / 2
 
 
-def mean_and_band(curves):
-    """(steps, mean, 95 % confidence half-width) over runs, at the steps all runs share.
+def aligned(curves):
+    """(steps all runs share, values: one row per run at those steps).
 
     curves: one (steps, values) pair per run. Runs are aligned on their steps, never on
-    their row numbers: runs validated at other steps, or with a row missing, are averaged
-    only where each has a value. The band is Student's t over the n runs.
+    their row numbers: runs validated at other steps, or with a row missing, are compared
+    only where each has a value.
     """
     shared = sorted(set.intersection(*(set(steps) for steps, _ in curves)))
     if not shared:
         raise ValueError("the runs share no validation step")
     by_step = [dict(zip(steps, vals)) for steps, vals in curves]
-    values = np.array([[run[s] for s in shared] for run in by_step])
+    return np.array(shared), np.array([[run[s] for s in shared] for run in by_step])
+
+
+def mean_and_band(curves):
+    """(steps, mean, 95 % confidence half-width) over runs, at the steps all runs share
+    (see aligned). The band is Student's t over the n runs: the paper's "95 % confidence
+    band". Trap: from 3 seeds it is wide (t = 4.30) and runs past any return the task can
+    give; learning_curves draws the seeds' range by default."""
+    shared, values = aligned(curves)
     mean = values.mean(axis=0)
     if len(curves) < 2:
         return np.array(shared), mean, np.zeros_like(mean)
     t = t_quantile(0.975, len(curves) - 1)
-    return np.array(shared), mean, t * values.std(axis=0, ddof=1) / np.sqrt(len(curves))
+    return shared, mean, t * values.std(axis=0, ddof=1) / np.sqrt(len(curves))
+
+
+# What each band of learning_curves is, as its title says it.
+BANDS = {"range": "band: lowest to highest run", "t": "band: 95 % t interval of the mean"}
 
 
 def _finish(fig, ax, xlabel, ylabel, title, path):
@@ -82,8 +94,10 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
 
 
 def learning_curves(groups, path, title="Validation return", references=None, marks=None,
-                    levels=None):
-    """Fig. 5a: for each group (label -> list of run folders), mean and 95 % band vs steps.
+                    levels=None, band="range"):
+    """Fig. 5a: for each group (label -> list of run folders), the mean over runs vs steps,
+    with a band: "range", from the lowest to the highest run (inside what the runs
+    reached), or "t", the 95 % t interval of the mean (mean_and_band).
 
     references: label -> (steps, returns), curves from elsewhere drawn as dotted points;
     marks: label -> step, a vertical line each (a claim's "after N steps");
@@ -92,17 +106,22 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, run_dirs in groups.items():
         runs = [read_progress(d) for d in run_dirs]
-        steps, mean, band = mean_and_band([([row["step"] for row in r],
-                                            [row["eval_return"] for row in r]) for r in runs])
+        curves = [([row["step"] for row in r], [row["eval_return"] for row in r]) for r in runs]
+        if band == "t":
+            steps, mean, half = mean_and_band(curves)
+            low, high = mean - half, mean + half
+        else:
+            steps, values = aligned(curves)
+            mean, low, high = values.mean(axis=0), values.min(axis=0), values.max(axis=0)
         line, = ax.plot(steps, mean, label=f"{label} ({len(runs)} run{'s' * (len(runs) > 1)})")
-        ax.fill_between(steps, mean - band, mean + band, color=line.get_color(), alpha=0.2)
+        ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
     for label, (steps, returns) in (references or {}).items():
         ax.plot(steps, returns, "k:o", markersize=3, label=label)
     for label, step in (marks or {}).items():
         ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
     for (label, value), style in zip((levels or {}).items(), ("-.", (0, (1, 3)), "--")):
         ax.axhline(value, color="0.3", linestyle=style, linewidth=1, label=label)
-    _finish(fig, ax, "env steps", "validation return", title, path)
+    _finish(fig, ax, "env steps", "validation return", f"{title}: mean, {BANDS[band]}", path)
 
 
 def com_paths(paths, path, terrain=None, title="CoM path"):

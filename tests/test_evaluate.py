@@ -297,3 +297,14 @@ def test_slider_values_map_back_to_the_action_that_gives_them():
     action = np.array([0.5, -1.0, -0.2, 0.3, 1.0, 0.0, -1.0, 1.0], dtype=np.float32)
     x_c, y_c = action_to_centres(action)
     np.testing.assert_allclose(centres_to_action(x_c, y_c), action, atol=1e-6)
+
+
+def test_wilson_interval_of_a_goal_rate_by_hand_and_at_the_edges():
+    from evaluate import wilson_interval
+    # 11 of 20: centre (0.55 + 1.96²/40) / (1 + 1.96²/20), half-width from the same terms.
+    low, high = wilson_interval(11, 20)
+    assert (round(low, 3), round(high, 3)) == (0.342, 0.742)
+    assert wilson_interval(0, 20)[0] == 0.0 < wilson_interval(0, 20)[1]
+    assert wilson_interval(20, 20)[1] == 1.0 > wilson_interval(20, 20)[0]
+    # With 100 episodes the interval is about half as wide as with 20.
+    assert np.ptp(wilson_interval(55, 100)) < 0.55 * np.ptp(wilson_interval(11, 20))

@@ -47,3 +47,26 @@ def test_fig5a_draws_the_reference_curve_and_the_claim_beside_the_runs(tmp_path,
     np.testing.assert_array_equal(drawn["sac (1 run)"], [[500, 1.0], [1000, 2.0]])
     np.testing.assert_array_equal(drawn["authors"], [[500, 0.2], [1000, 1.3]])
     assert set(drawn["8K"][:, 0]) == {8000}
+
+
+def test_the_default_band_runs_from_the_lowest_to_the_highest_run(tmp_path, monkeypatch):
+    # Three seeds near the top of the task (about 3.25): the t band of their mean runs past
+    # it (at step 500: 2.73 ± 4.30 · 0.64 / √3, up to 4.33), the range never leaves what
+    # the runs reached.
+    import plots
+    runs = []
+    for k, values in enumerate(([3.0, 3.2], [3.2, 3.1], [2.0, 3.25])):
+        run = tmp_path / f"run{k}"
+        run.mkdir()
+        (run / "progress.csv").write_text("step,eval_return\n" + "".join(
+            f"{500 * (i + 1)},{v}\n" for i, v in enumerate(values)))
+        runs.append(run)
+    drawn = {}
+    monkeypatch.setattr(plots, "_finish", lambda fig, ax, xlabel, ylabel, title, path: drawn.update(
+        band=ax.collections[0].get_paths()[0].vertices[:, 1], title=title))
+    plots.learning_curves({"sac": runs}, tmp_path / "f.png")
+    assert drawn["band"].min() == pytest.approx(2.0) and drawn["band"].max() == pytest.approx(3.25)
+    assert "lowest to highest" in drawn["title"]
+    plots.learning_curves({"sac": runs}, tmp_path / "f.png", band="t")
+    assert drawn["band"].min() < 2.0 and drawn["band"].max() > 4.3
+    assert "t interval" in drawn["title"]
