@@ -178,6 +178,7 @@ def authors_agent(obs_dim=4, act_dim=2, **changes):
     return SAC(obs_dim, act_dim, SACConfig(hidden=(16, 16), **{**AUTHORS, **changes}))
 
 
+@pytest.mark.lab5
 def test_authors_sigma_is_one_and_no_update_changes_it():
     torch.manual_seed(0)
     agent = authors_agent()
@@ -214,12 +215,18 @@ def test_authors_actor_gradient_is_the_deterministic_policy_gradient_at_mu():
     assert all(torch.equal(g, h) for g, h in zip(got, again))
 
 
+@pytest.mark.lab5
 def test_authors_v_target_takes_an_unsquashed_gaussian_sample_and_its_density():
     torch.manual_seed(0)
     mu, log_std = torch.full((20_000, 1), 2.0), torch.zeros(20_000, 1)
     a, logp = gaussian_sample(mu, log_std)
-    assert a.mean().item() == pytest.approx(np.tanh(2.0), abs=0.03)   # centred on tanh μ
-    assert (a.abs() > 1).float().mean() > 0.4                        # no squashing
+    outside = (a.abs() > 1).float().mean().item()
+    assert outside > 0.4 and a.mean().item() == pytest.approx(np.tanh(2.0), abs=0.03), (
+        f"{outside:.0%} of the V target's samples lie outside [-1, 1], and their mean is "
+        f"{a.mean().item():.3f}, not tanh(2) = 0.964: the authors' code draws ã from "
+        "N(tanh μ, σ²) and feeds it to Q as it is, unsquashed (at σ = 1 about half of the "
+        "samples around 0.96 leave the box), scored by the Gaussian's density with no tanh "
+        "correction. Squashing it would turn this target back into the paper's")
     expected = torch.distributions.Normal(torch.tanh(mu), 1.0).log_prob(a).sum(-1)
     torch.testing.assert_close(logp, expected)                       # no tanh correction
     # By hand, σ = e⁻¹: log N(ã; m, σ) = −½ ((ã − m)/σ)² − log σ − ½ log 2π.

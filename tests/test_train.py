@@ -154,6 +154,27 @@ def test_help_lists_every_config_field_with_its_default():
         assert text in result.stdout
 
 
+def test_help_lists_what_the_authors_preset_sets():
+    result = train("--help")
+    assert "--preset authors sets" in result.stdout
+    assert "sac: explore=ou, actor_loss=deterministic, fixed_std=True" in result.stdout
+
+
+def test_the_authors_preset_sets_its_fields_and_set_overrides_them(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    jobs, settings = plan(parser().parse_args(["--algo", "sac", "ddpg", "ppo", "--preset",
+                                               "authors"]))
+    for algo, module in (("sac", sac), ("ddpg", ddpg), ("ppo", ppo)):
+        cfg = next(job[2] for job in jobs if job[0] == algo)
+        assert all(getattr(cfg, name) == value for name, value in module.AUTHORS.items())
+        assert Path("runs", f"{algo}-authors-Laelaps-Ramp10-v0-s0") in settings
+    jobs, settings = plan(parser().parse_args(["--algo", "sac", "--preset", "authors", "--set",
+                                               "lr_q=0.001"]))
+    recorded = next(iter(settings.values()))["config"]
+    assert (recorded["lr_q"], recorded["explore"], recorded["two_q"]) == (0.001, "ou", True)
+    assert not (tmp_path / "runs").exists()                  # plan() writes nothing
+
+
 def refused(argv, capsys):
     """(exit status, stderr) of train.py's main in this process: a traceback would fail
     the test as an exception."""
@@ -257,6 +278,7 @@ def finished_run(tmp_path_factory):
     (["--out", "elsewhere"], "remove --out"),
     (["--device", "cpu"], "remove --device"),
     (["--workers", "0"], "--workers must be positive"),
+    (["--preset", "authors"], "remove --preset"),
     (["--steps", "10"], "is already at step 20; a resume can only train longer"),
     (["--algo", "ppo"], "is a sac run"),
     (["{run}"], "a run folder is given twice"),
