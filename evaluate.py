@@ -44,6 +44,7 @@ import torch
 import envs
 import plots
 import run_folder
+import video
 from algos import ALGOS
 from algos.common import (CHECKPOINT, STOP_SIGNALS, MiB, check_memory, episode, load_checkpoint,
                           load_states, read_data, to_env_action)
@@ -187,16 +188,16 @@ def is_laelaps(env_id):
     return env_id in envs.ENV_IDS
 
 
-def rollout(env, policy, seed, frames=None):
+def rollout(env, policy, seed, recorder=None):
     """One episode (common.episode); returns its summary and, for Laelaps, the sampled
-    trajectory. With `frames`, a list, each step's rendered frame is appended to it."""
+    trajectory. With a video.Recorder, it gets every step's info (and so its frames)."""
     samples = defaultdict(list)
 
     def each_step(info):
         for key, value in info.get("samples", {}).items():
             samples[key].append(value)
-        if frames is not None:
-            frames.append(env.render())
+        if recorder is not None:
+            recorder(info)
 
     ret, steps, info, truncated = episode(env, policy, seed, each_step)
     summary = {"return": ret, "steps": steps,
@@ -217,30 +218,31 @@ def make_env(env_id, **kwargs):
         raise UsageError(str(err)) from None
 
 
-def evaluate(policy, env_id, episodes, seed, video=None, gui=False):
-    """Print one line per episode and a mean; write the first episode as a video if asked."""
-    kwargs = {"render_mode": "human"} if gui else {"render_mode": "rgb_array"} if video else {}
+def evaluate(policy, env_id, episodes, seed, film=None, gui=False):
+    """Print one line per episode and a mean. With film (a dict of fps, speed, camera,
+    label), episode 0 is filmed: returns (the episodes' summaries, its frames or None)."""
+    kwargs = {"render_mode": "human"} if gui else {"render_mode": "rgb_array"} if film else {}
+    if film:
+        kwargs.update(frame_every=1.0 / film["fps"], camera=film["camera"])
     env = make_env(env_id, **kwargs)
-    results = []
+    results, recorder = [], None
     print(f"{env_id}: {episodes} episode(s)")
     print("episode  seed    return  distance [m]  goal   steps  ended by")
     for k in range(episodes):
-        frames = [] if (video and k == 0) else None
-        summary, _ = rollout(env, policy, seed + k, frames)
+        if film and k == 0:
+            recorder = video.Recorder(film["label"], film["speed"])
+        summary, _ = rollout(env, policy, seed + k, recorder if k == 0 else None)
         results.append(summary)
         print(f"{k:7d}  {seed + k:4d}  {summary['return']:8.3f}  {summary['distance']:12.3f}  "
               f"{'yes' if summary['reached_goal'] else 'no':5s}  {summary['steps']:5d}  "
               f"{summary['ended_by']}")
-        if frames is not None:
-            write_video(frames, video)
-            print(f"video of episode 0: {video}")
     env.close()
     mean = np.mean([r["return"] for r in results])
     goals = sum(r["reached_goal"] for r in results)
     low, high = wilson_interval(goals, episodes)
     print(f"mean return {mean:.3f}; reached the goal {goals}/{episodes} "
           f"(95 % interval of the rate: {low:.2f}-{high:.2f})")
-    return results
+    return results, recorder and recorder.frames
 
 
 def wilson_interval(k, n, z=1.96):
@@ -253,19 +255,6 @@ def wilson_interval(k, n, z=1.96):
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
     return max(0.0, centre - half), min(1.0, centre + half)
-
-
-def write_video(frames, path):
-    """An animated GIF, one frame per env step (1 s simulated), played at 10 frames/s.
-
-    Pillow writes it; it comes with matplotlib, so no video codec or ffmpeg is needed.
-    """
-    from PIL import Image
-    images = [Image.fromarray(frame) for frame in frames]
-    gif = io.BytesIO()
-    images[0].save(gif, format="GIF", save_all=True, append_images=images[1:], duration=100,
-                   loop=0)
-    run_folder.write_atomically(path, gif.getvalue())   # never half a file, even at Ctrl-C
 
 
 # --- Figures ---------------------------------------------------------------------------------
@@ -419,7 +408,16 @@ def parser():
                         "feedback of envs/baselines.py (Laelaps envs only)")
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--seed", type=int, default=100, help="seed of the first episode")
-    p.add_argument("--video", metavar="FILE.gif", help="record the first episode as a GIF")
+    p.add_argument("--video", metavar="FILE.gif",
+                   help="film the first episode: a GIF, or an MP4 with imageio-ffmpeg; with "
+                        "two runs or policy files, both side by side on the same episode seed")
+    p.add_argument("--fps", type=float, default=25.0,
+                   help="frames of --video per simulated second (default 25)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="playback speed of --video: 1 real time (default), 0.5 slow motion")
+    p.add_argument("--camera", choices=["side", "chase"], default="side",
+                   help="--video's camera: side (default, the ramp's profile) or chase "
+                        "(behind and above)")
     p.add_argument("--gui", action="store_true", help="show the rollout in the PyBullet window")
     p.add_argument("--interactive", action="store_true", help="drive the robot with sliders")
     p.add_argument("--summary", action="store_true",
@@ -482,9 +480,15 @@ def check_args(args):
         raise UsageError(f"--seed must be non-negative, got {args.seed}")
     if args.env and args.scenario:
         raise UsageError("give --env or --scenario, not both")
-    if args.video and Path(args.video).suffix.lower() != ".gif":
-        raise UsageError(f"--video {args.video}: videos are written as animated GIFs; "
-                         "name the file .gif")
+    if args.video:
+        video.check_path(args.video)
+        if not 1 <= args.fps <= 100:
+            raise UsageError(f"--fps must lie in [1, 100] frames per simulated second, got "
+                             f"{args.fps:g}")
+        if not 0.05 <= args.speed <= 20:
+            raise UsageError(f"--speed must lie in [0.05, 20], got {args.speed:g}")
+        if len(args.runs) > 2:
+            raise UsageError(f"--video films one run, or two side by side, not {len(args.runs)}")
     outputs = [(option, path) for option, path in (
         ("--video", args.video), ("--fig4", args.fig4), ("--fig5a", args.fig5a),
         ("--fig5b", args.fig5b), ("--fig6", args.fig6 and f"{args.fig6}a.png"),
@@ -523,18 +527,38 @@ def check_args(args):
         raise UsageError(f"--{figures[0]} needs run folders")
     if not (args.runs or args.policy or args.interactive):
         raise UsageError("give a run folder, --policy neutral|feedback, or --interactive")
+    if args.video and args.policy and not is_laelaps(env_id):
+        raise UsageError(f"--video films Laelaps II, not {env_id!r}")
     for run_dir in args.runs:
         if is_policy_file(run_dir):
-            read_policy_file(run_dir)
+            settings = read_policy_file(run_dir)
             if args.summary or args.fig4 or args.fig5a:
                 raise UsageError(f"{run_dir} holds a policy, not a run's validations: the "
                                  "learning curves need run folders")
-            continue
-        if not os.path.lexists(Path(run_dir) / "config.json"):     # its kind: read_settings
-            raise UsageError(f"{run_dir} is not a run folder (no config.json)")
-        read_settings(run_dir, device="cpu")
-        if args.summary or args.fig4 or args.fig5a:
-            run_folder.read_progress(run_dir)
+        else:
+            if not os.path.lexists(Path(run_dir) / "config.json"):  # its kind: read_settings
+                raise UsageError(f"{run_dir} is not a run folder (no config.json)")
+            settings = read_settings(run_dir, device="cpu")
+            if args.summary or args.fig4 or args.fig5a:
+                run_folder.read_progress(run_dir)
+        if args.video and not is_laelaps(env_for(args, settings["env"])):
+            raise UsageError(f"--video films Laelaps II, not {env_for(args, settings['env'])!r}")
+
+
+def film_of(args, label):
+    """What evaluate() films, from the command line: None without --video."""
+    return args.video and {"fps": args.fps, "speed": args.speed, "camera": args.camera,
+                           "label": label}
+
+
+def write_film(args, films):
+    """Write --video: one episode's frames, or two side by side."""
+    if not args.video:
+        return
+    frames = films[0] if len(films) == 1 else video.side_by_side(*films)
+    size = video.write(frames, args.video, args.fps, args.speed)
+    print(f"video of episode 0 (seed {args.seed}): {args.video}, {len(frames)} frames at "
+          f"{args.fps:g} per simulated second, played at {args.speed:g}x, {size / 1e6:.1f} MB")
 
 
 def _stop(signum, frame):
@@ -554,7 +578,9 @@ def main(argv=None):
         if args.policy:
             env_id = env_for(args, "Laelaps-Ramp10-v0")
             policy = neutral_policy(env_id) if args.policy == "neutral" else yaw_feedback
-            evaluate(policy, env_id, args.episodes, args.seed, args.video, args.gui)
+            _, frames = evaluate(policy, env_id, args.episodes, args.seed,
+                                 film_of(args, f"{args.policy} ({env_id})"), args.gui)
+            write_film(args, [frames])
             return 0
         if args.export_policy:
             size = export_policy(args.runs[0], args.export_policy)
@@ -582,10 +608,13 @@ def main(argv=None):
             return 0
         chosen = env_for(args, None) if (args.env or args.scenario) else None
         policies = [load_policy(run_dir, chosen) for run_dir in args.runs]   # all checked first
+        films = []
         for run_dir, (policy, settings) in zip(args.runs, policies):
             print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")
-            evaluate(policy, env_for(args, settings["env"]), args.episodes, args.seed,
-                     args.video, args.gui)
+            label = f"{Path(run_dir).name}: {variant_label(settings['algo'], settings['config'])}"
+            films.append(evaluate(policy, env_for(args, settings["env"]), args.episodes,
+                                  args.seed, film_of(args, label), args.gui)[1])
+        write_film(args, films)
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

@@ -35,18 +35,31 @@ Truncated by the time limit of the registration (gymnasium's TimeLimit).
 
 Reset: the authors' drop into the trot from toes at (0, -0.58), with the start's heading,
 placement and trot phase drawn from self.np_random (docs/env.md: why each).
+
+Rendering (render_mode="rgb_array"): render() returns the frame of the current state from
+`camera` (envs/camera.py: "side", the default, or "chase"), `frame_size` pixels;
+metadata["render_fps"] is one frame per step, 1 / action_duration, so that one render()
+per step plays in real time (gymnasium's RecordVideo). With `frame_every` (s of simulated
+time), each step also takes frames inside itself, every frame_every s, and returns them in
+info["frames"]: dicts of the image ("rgb"), the simulated time, the trunk's roll, pitch,
+yaw and the pixels of the four ellipse centres. Taking them does not change the episode.
+With render_mode="human" (the PyBullet window) the ellipse centres are drawn as debug
+points, and each step takes its 1 s of wall time (real_time): the window shows the trot
+at the speed it happens.
 """
 import math
+import time
 from numbers import Real
 
 import gymnasium as gym
 import numpy as np
 import pybullet as p
 
+from envs import camera as cameras
 from envs.gait import TROT, trot_targets
 from envs.terrain import SCENARIOS, build_terrain
 from robot.params import LEG_NAMES
-from robot.sim import DEFAULT_PHYSICS_DT, SOLVER_ITERATIONS, Laelaps
+from robot.sim import DEFAULT_PHYSICS_DT, HIP_POSITIONS, SOLVER_ITERATIONS, Laelaps
 
 # Action bounds of the paper, section 3.1, and the authors' code's y_c range
 # (laelaps_env_ellipse.py: y_low = -0.55, y_high = -0.50).
@@ -107,12 +120,12 @@ def reward_terms(com, com_prev, w_f=1.0, w_d=2.0, variant="paper", slope=0.0):
 class LaelapsEnv(gym.Env):
     """Laelaps II on one of envs.terrain.SCENARIOS (see the module docstring)."""
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 1}   # per instance below
 
     def __init__(self, scenario="ramp10", action_duration=1.0, reward="paper", w_f=1.0,
                  w_d=2.0, render_mode=None, gait=TROT, sample_every=None,
                  physics_dt=DEFAULT_PHYSICS_DT, solver_iterations=SOLVER_ITERATIONS,
-                 y_c_range=Y_C_RANGE):
+                 y_c_range=Y_C_RANGE, camera="side", frame_size=(640, 360), frame_every=None):
         if scenario not in SCENARIOS:
             raise ValueError(f"unknown scenario {scenario!r}; choose one of {sorted(SCENARIOS)}")
         if reward not in ("paper", "authors"):
@@ -125,12 +138,25 @@ class LaelapsEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, "
                              f"got {render_mode!r}")
+        if camera not in cameras.CAMERAS:
+            raise ValueError(f"camera must be one of {cameras.CAMERAS}, got {camera!r}")
+        if not (len(frame_size) == 2 and all(isinstance(n, int) and 16 <= n <= 4096
+                                             for n in frame_size)):
+            raise ValueError(f"frame_size must be (width, height), 16 to 4096 pixels each, "
+                             f"got {frame_size!r}")
+        if frame_every is not None and not (render_mode == "rgb_array" and frame_every > 0):
+            raise ValueError(f"frame_every needs render_mode='rgb_array' and a positive "
+                             f"number of s, got {frame_every!r} with {render_mode!r}")
         self.scenario = SCENARIOS[scenario]
         self.goal_distance = self.scenario.goal_distance
         self.action_duration, self.reward_variant = action_duration, reward
         self.w_f, self.w_d, self.gait = w_f, w_d, gait
         self.y_c_range = tuple(y_c_range)
         self.render_mode, self.sample_every = render_mode, sample_every
+        self.camera, self.frame_size, self.frame_every = camera, tuple(frame_size), frame_every
+        # One frame per step plays in real time (gymnasium's RecordVideo reads this).
+        self.metadata = {**LaelapsEnv.metadata, "render_fps": 1.0 / action_duration}
+        self.real_time, self._debug_points = render_mode == "human", -1
         self.observation_space = gym.spaces.Box(-OBS_LIMIT, OBS_LIMIT, dtype=np.float32)
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
 
@@ -145,6 +171,7 @@ class LaelapsEnv(gym.Env):
         self._x_clear, self._y_clear = -math.inf, MAX_LATERAL - self.robot.com_reach
         self.gait_phase = 0.0
         self._sliders = []
+        self._centres = (np.full(4, SPAWN_TOE[0]), np.full(4, SPAWN_TOE[1]))   # what render draws
 
     # --- gymnasium API ---------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -169,6 +196,7 @@ class LaelapsEnv(gym.Env):
         for _ in range(int(round(DROP_TIME / robot.physics_dt))):
             robot.tick()
         robot.t = 0.0                          # the gait starts with the first step
+        self._centres = (np.full(4, toe_x), np.full(4, toe_y))
         self.com_start = self.com_prev = robot.com()
         # _check_termination's bounds on the trunk's CoM, as plain floats (numpy scalars
         # would cost more than the comparisons).
@@ -179,10 +207,13 @@ class LaelapsEnv(gym.Env):
     def step(self, action):
         action = self._check_action(action)
         x_c, y_c = action_to_centres(action, self.y_c_range)
+        self._centres = (x_c, y_c)
         robot = self.robot
+        if self.render_mode == "human":
+            self._show_centres()
         targets = trot_targets(robot.t + self.gait_phase, self.n_ticks, robot.physics_dt, x_c, y_c,
                                self.gait)
-        com, obs, reason, samples = self._run(targets)
+        com, obs, reason, samples, frames = self._run(targets)
         if reason == "physics" or not np.all(np.isfinite(obs)):
             # A physics blow-up ends the episode; it must never crash a training run.
             info = self._info(com, (0.0, 0.0), "physics", x_c, y_c, samples)
@@ -191,20 +222,42 @@ class LaelapsEnv(gym.Env):
         terms = reward_terms(com, self.com_prev, self.w_f, self.w_d, self.reward_variant, slope)
         self.com_prev = com
         info = self._info(com, terms, reason, x_c, y_c, samples)
+        if frames is not None:
+            info["frames"] = frames
         return (np.clip(obs, -OBS_LIMIT, OBS_LIMIT), float(sum(terms)), reason is not None,
                 False, info)
 
     def render(self):
-        if self.render_mode != "rgb_array":
-            return None
-        base, _ = self.robot.base_pose()
-        c = self.robot.client
-        view = p.computeViewMatrixFromYawPitchRoll(base, 2.0, 60.0, -20.0, 0.0, 2,
-                                                   physicsClientId=c)
-        proj = p.computeProjectionMatrixFOV(60.0, 4 / 3, 0.05, 20.0, physicsClientId=c)
-        _, _, rgba, _, _ = p.getCameraImage(320, 240, view, proj, renderer=p.ER_TINY_RENDERER,
-                                            physicsClientId=c)
-        return np.asarray(rgba, dtype=np.uint8).reshape(240, 320, 4)[:, :, :3]
+        """The frame of the current state (height, width, 3), uint8; None unless rgb_array."""
+        return self.frame()["rgb"] if self.render_mode == "rgb_array" else None
+
+    def frame(self):
+        """The current frame and what an overlay draws on it: {"rgb", "t" (s of simulated
+        time), "rpy" (rad), "centres_px" (4, 2): the pixels (column, row) of the four
+        ellipse centres, legs LF, RF, LH, RH}."""
+        base, orn = self.robot.base_pose()
+        rgb, (view, proj) = cameras.image(self.camera, base, self.frame_size, self.robot.client)
+        return {"rgb": rgb, "t": self.robot.t, "rpy": self.robot.rpy(),
+                "centres_px": cameras.project(self.centres_world(base, orn), view, proj,
+                                              self.frame_size)}
+
+    def _show_centres(self):
+        """The four ellipse centres as points in the PyBullet window (colours: LF red, RF
+        blue, LH orange, RH green), replacing the last step's."""
+        colours = [[0.84, 0.15, 0.16], [0.12, 0.47, 0.71], [1.0, 0.5, 0.05], [0.17, 0.63, 0.17]]
+        kwargs = {} if self._debug_points < 0 else {"replaceItemUniqueId": self._debug_points}
+        self._debug_points = p.addUserDebugPoints(self.centres_world().tolist(), colours,
+                                                  pointSize=8,
+                                                  physicsClientId=self.robot.client, **kwargs)
+
+    def centres_world(self, base=None, orn=None):
+        """The four ellipse centres of the current step in the world frame (4, 3), m: each
+        leg's (x_c, y_c) in its hip frame, the hips at HIP_POSITIONS in the trunk's."""
+        if base is None:
+            base, orn = self.robot.base_pose()
+        x_c, y_c = self._centres
+        local = np.c_[HIP_POSITIONS[:, 0] + x_c, HIP_POSITIONS[:, 1], y_c]
+        return base + local @ np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3).T
 
     def close(self):
         self.robot.close()
@@ -255,15 +308,20 @@ class LaelapsEnv(gym.Env):
         """Run the step's ticks, checking termination every TERMINATION_CHECK_EVERY s.
 
         Returns the CoM, the observation and the termination reason (None if the step ran
-        to its end) at the last tick run, and, with sample_every, what Figs. 6a and 6b plot.
+        to its end) at the last tick run, with sample_every what Figs. 6a and 6b plot, and
+        with frame_every the frames taken.
         """
         robot = self.robot
         check = max(1, int(round(TERMINATION_CHECK_EVERY / robot.physics_dt)))
         sample = None if self.sample_every is None else \
             max(1, int(round(self.sample_every / robot.physics_dt)))
-        chunk = check if sample is None else math.gcd(check, sample)
+        film = None if self.frame_every is None else \
+            max(1, int(round(self.frame_every / robot.physics_dt)))
+        chunk = math.gcd(check, *(n for n in (sample, film) if n is not None))
         samples = None if sample is None else {"t": [], "rpy": [], "com": [], "motor_torques": []}
+        frames = None if film is None else []
         ticks, reason = 0, None
+        wall_start, t_start = time.perf_counter(), robot.t
 
         def stop():
             """Called by robot.run every `chunk` ticks and after the last: True ends the step."""
@@ -274,6 +332,10 @@ class LaelapsEnv(gym.Env):
                 samples["rpy"].append(robot.rpy())
                 samples["com"].append(robot.com())
                 samples["motor_torques"].append(robot.motor_torques)
+            if frames is not None and ticks % film == 0:
+                frames.append(self.frame())
+            if self.real_time:                 # wait for the wall clock to catch up
+                time.sleep(max(0.0, wall_start + robot.t - t_start - time.perf_counter()))
             if ticks % check == 0 or ticks >= len(targets):
                 reason = self._check_termination()
             return reason is not None
@@ -281,7 +343,7 @@ class LaelapsEnv(gym.Env):
         robot.run(targets, chunk, stop)
         if samples is not None:
             samples = {key: np.array(value) for key, value in samples.items()}
-        return robot.com(), self._observation(), reason, samples
+        return robot.com(), self._observation(), reason, samples, frames
 
     def _observation(self):
         return np.concatenate([self.robot.rpy(), self.robot.angular_velocity()]).astype(np.float32)

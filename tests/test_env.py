@@ -1,5 +1,6 @@
 """The slope-handling env: spaces, action mapping, reward (eq. 4), termination, faults."""
 import itertools
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -275,9 +276,26 @@ def test_rgb_array_renders_headless_following_the_robot():
     env = LaelapsEnv("ramp10", render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
-    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    assert frame.shape == (360, 640, 3) and frame.dtype == np.uint8
     assert frame.std() > 10                         # an image, not a blank
-    env.close()
+    chase = LaelapsEnv("ramp10", render_mode="rgb_array", camera="chase", frame_size=(320, 240))
+    chase.reset(seed=0)
+    assert chase.render().shape == (240, 320, 3) and not np.array_equal(chase.render()[:240, :320],
+                                                                        frame[:240, :320])
+    for e in (env, chase):
+        e.close()
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"camera": "top"}, "camera must be one of"),
+    ({"frame_size": (640,)}, "frame_size must be (width, height)"),
+    ({"frame_size": (8, 8)}, "16 to 4096 pixels"),
+    ({"frame_every": 0.04}, "frame_every needs render_mode='rgb_array'"),
+    ({"render_mode": "rgb_array", "frame_every": 0}, "a positive number of s"),
+])
+def test_bad_rendering_arguments_are_refused(kwargs, message):
+    with pytest.raises(ValueError, match=re.escape(message)):
+        LaelapsEnv("flat", **kwargs)
 
 
 def rss_mb():

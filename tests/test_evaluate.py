@@ -154,7 +154,10 @@ BAD_INPUT = {
         (["{sac}", "--fig5b", "{tmp}/f.png", "--env", "Pendulum-v1"], "not a Laelaps env"),
     ],
     "output paths": [
-        (["--policy", "neutral", "--video", "x.mp4"], "name the file .gif"),
+        (["--policy", "neutral", "--video", "x.avi"], "name the file .gif, or .mp4"),
+        (["--policy", "neutral", "--video", "v.gif", "--fps", "0"], "--fps must lie in [1, 100]"),
+        (["--policy", "neutral", "--video", "v.gif", "--speed", "0"], "--speed must lie in"),
+        (["--policy", "neutral", "--env", "Pendulum-v1", "--video", "v.gif"], "films Laelaps II"),
         (["--policy", "neutral", "--video", "/nowhere/v.gif"], "the folder /nowhere does not exist"),
         (["--policy", "neutral", "--video", "{gif_folder}"], "is a folder, not a file name"),
         (["{sac}", "--fig5a", "/nowhere/f.png"], "--fig5a /nowhere/f.png: the folder /nowhere"),

@@ -1,0 +1,135 @@
+"""Videos of rollouts: frames taken inside each 1 s step, what the policy chose drawn on
+them, one policy or two side by side, written as a GIF (always) or an MP4 (with
+imageio-ffmpeg). Used by `evaluate.py --video`.
+
+A frame comes from LaelapsEnv.frame() (or a step's info["frames"]): the image, the
+simulated time, roll/pitch/yaw and the pixels of the four ellipse centres. `annotate`
+draws on it: one marker per leg at its ellipse centre, the step, the return so far,
+roll/pitch/yaw, and the policy's name.
+"""
+import importlib.util
+import io
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+import run_folder
+from algos.common import umask
+from run_folder import UsageError
+
+FORMATS = (".gif", ".mp4")
+MP4_PACKAGE = "imageio-ffmpeg"
+LEG_COLOURS = ((214, 39, 40), (31, 119, 180), (255, 127, 14), (44, 160, 44))   # LF RF LH RH
+MARKER = 5                       # px, the radius of a centre's marker
+
+
+def check_path(path):
+    """UsageError unless `path` names a format this machine can write: before any rollout."""
+    suffix = str(path)[-4:].lower()
+    if suffix not in FORMATS:
+        raise UsageError(f"--video {path}: name the file .gif, or .mp4 (with {MP4_PACKAGE})")
+    if suffix == ".mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise UsageError(f"--video {path}: writing MP4 needs the optional package "
+                         f"{MP4_PACKAGE} (pip install {MP4_PACKAGE}); a .gif needs nothing")
+
+
+def annotate(frame, step, ret, label=None, speed=1.0):
+    """The frame as a PIL image with the overlay: the ellipse centres, the step number, the
+    return so far, roll/pitch/yaw, and `label` (the policy); "0.5x" when slowed down."""
+    image = Image.fromarray(frame["rgb"])
+    draw = ImageDraw.Draw(image)
+    for (col, row), colour in zip(frame["centres_px"], LEG_COLOURS):
+        draw.ellipse([col - MARKER, row - MARKER, col + MARKER, row + MARKER],
+                     outline=colour, width=2)
+    roll, pitch, yaw = frame["rpy"]
+    lines = [f"step {step}   t {frame['t']:5.2f} s   return {ret:6.3f}",
+             f"roll {roll:+.3f}  pitch {pitch:+.3f}  yaw {yaw:+.3f} rad"]
+    if label:
+        lines.insert(0, label)
+    if speed != 1.0:
+        lines.append(f"{speed:g}x speed")
+    _text(draw, (8, 6), "\n".join(lines))
+    _text(draw, (8, image.height - 18), "circles: ellipse centres, LF red, RF blue, LH orange, "
+                                        "RH green")
+    return image
+
+
+def _text(draw, xy, text):
+    """Black text on a white box, readable over the sky, the floor and the ramp alike."""
+    left, top, right, bottom = draw.multiline_textbbox(xy, text, spacing=3)
+    draw.rectangle([left - 3, top - 3, right + 3, bottom + 3], fill=(255, 255, 255))
+    draw.multiline_text(xy, text, fill=(0, 0, 0), spacing=3)
+
+
+class Recorder:
+    """One episode's annotated frames, collected step by step: call it with each step's
+    info (common.episode's each_step), in which a LaelapsEnv made with frame_every puts
+    the frames taken inside the step."""
+
+    def __init__(self, label=None, speed=1.0):
+        self.label, self.speed = label, speed
+        self.frames, self.step, self.ret = [], 0, 0.0
+
+    def __call__(self, info):
+        self.step += 1
+        reward = info["reward_forward"] + info["reward_drift"]
+        *inside, last = info["frames"]
+        self.frames += [annotate(f, self.step, self.ret, self.label, self.speed) for f in inside]
+        self.ret += reward
+        self.frames.append(annotate(last, self.step, self.ret, self.label, self.speed))
+
+
+def side_by_side(left, right):
+    """Two lists of frames as one, each image beside the other; the shorter episode holds
+    its last frame (it has ended) until the longer one ends."""
+    n = max(len(left), len(right))
+    left, right = (frames + frames[-1:] * (n - len(frames)) for frames in (left, right))
+    joined = []
+    for a, b in zip(left, right):
+        image = Image.new("RGB", (a.width + b.width, max(a.height, b.height)), "white")
+        image.paste(a, (0, 0))
+        image.paste(b, (a.width, 0))
+        joined.append(image)
+    return joined
+
+
+def write(frames, path, fps, speed=1.0):
+    """Write the frames, taken `fps` per simulated second, to play at `speed` times real
+    time: a GIF, or an MP4 through imageio-ffmpeg. Written atomically (never half a file).
+    Returns the size in bytes."""
+    rate = fps * speed                            # frames per second of playback
+    if str(path).lower().endswith(".mp4"):
+        return _write_mp4(frames, path, rate)
+    # One palette for the whole film (the first frame's), so that the background does not
+    # flicker and unchanged pixels compress; GIF delays are in 1/100 s.
+    palette = frames[0].quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    images = [f.quantize(palette=palette, dither=Image.Dither.NONE) for f in frames]
+    gif = io.BytesIO()
+    images[0].save(gif, format="GIF", save_all=True, append_images=images[1:], loop=0,
+                   duration=max(20, round(1000 / rate / 10) * 10), optimize=False)
+    run_folder.write_atomically(path, gif.getvalue())
+    return len(gif.getvalue())
+
+
+def _write_mp4(frames, path, rate):
+    import imageio_ffmpeg                         # optional: check_path tested it is there
+    width, height = frames[0].size
+    width, height = width - width % 2, height - height % 2       # H.264 wants even sizes
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".mp4")   # the whole file, or none
+    os.close(fd)
+    os.chmod(tmp, 0o666 & ~umask())
+    try:
+        writer = imageio_ffmpeg.write_frames(tmp, (width, height), fps=rate, macro_block_size=1)
+        writer.send(None)                         # start the generator
+        for frame in frames:
+            writer.send(np.ascontiguousarray(np.asarray(frame)[:height, :width]))
+        writer.close()
+        Path(tmp).replace(path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path.stat().st_size
