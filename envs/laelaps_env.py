@@ -118,7 +118,23 @@ def reward_terms(com, com_prev, w_f=1.0, w_d=2.0, variant="paper", slope=0.0):
 
 
 class LaelapsEnv(gym.Env):
-    """Laelaps II on one of envs.terrain.SCENARIOS (see the module docstring)."""
+    """Laelaps II on one of envs.terrain.SCENARIOS (see the module docstring).
+
+    | argument          | default          | meaning                                        |
+    | scenario          | "ramp10"         | terrain and goal (envs/terrain.py SCENARIOS)   |
+    | action_duration   | 1.0              | s of simulated time one action is held         |
+    | reward            | "paper"          | eq. (4) as printed, or "authors" (their code)  |
+    | w_f, w_d          | 1.0, 2.0         | weights of the forward and drift terms         |
+    | gait              | TROT             | the planner's timing and ellipse (GaitParams)  |
+    | sample_every      | None             | s between info["samples"] (Figs. 6a, 6b)       |
+    | render_mode       | None             | "rgb_array" (headless) or "human" (GUI)        |
+    | physics_dt        | 2.5 ms           | PyBullet's time step (robot/sim.py)            |
+    | solver_iterations | 20               | PyBullet's solver iterations (robot/sim.py)    |
+    | y_c_range         | (-0.55, -0.52)   | the paper's, or the code's (-0.55, -0.50)      |
+    | camera            | "side"           | render()'s camera, "side" or "chase"           |
+    | frame_size        | (640, 360)       | frame width and height, pixels                 |
+    | frame_every       | None             | s between frames inside a step, info["frames"] |
+    """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 1}   # per instance below
 
