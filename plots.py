@@ -76,7 +76,7 @@ def mean_and_band(curves):
 
 
 # What each band of learning_curves is, as its title says it.
-BANDS = {"range": "band: lowest to highest run", "t": "band: 95 % t interval of the mean"}
+BANDS = {"range": "lowest to highest run", "t": "95 % t interval of the mean"}
 
 
 def _finish(fig, ax, xlabel, ylabel, title, path):
@@ -121,7 +121,8 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
         ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
     for (label, value), style in zip((levels or {}).items(), ("-.", (0, (1, 3)), "--")):
         ax.axhline(value, color="0.3", linestyle=style, linewidth=1, label=label)
-    _finish(fig, ax, "env steps", "validation return", f"{title}: mean, {BANDS[band]}", path)
+    _finish(fig, ax, "env steps", "validation return", f"{title} (mean; band: {BANDS[band]})",
+            path)
 
 
 def com_paths(paths, path, terrain=None, title="CoM path"):
