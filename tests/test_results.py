@@ -20,7 +20,8 @@ from benchmarks import peer_sb3
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
-EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 1}   # experiment -> its runs
+EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 1,   # experiment -> its runs
+               "fig5a-authors": 3, "ablation": 7}
 POLICIES = RESULTS / "policies"
 
 
@@ -64,8 +65,9 @@ def test_the_peers_summary_is_what_peer_sb3_prints_from_its_runs(capsys):
 
 
 def test_there_is_one_kept_policy_per_fig5a_run():
-    names = {f"{run.name.split('-')[0]}-s{run.name.rsplit('-s', 1)[1]}.pt"
-             for run in runs_of("fig5a")}
+    # sac-Laelaps-Ramp10-v0-s0 -> sac-s0.pt; sac-authors-Laelaps-Ramp10-v0-s0 -> sac-authors-s0.pt
+    names = {f"{run.name.split('-Laelaps')[0]}-s{run.name.rsplit('-s', 1)[1]}.pt"
+             for experiment in ("fig5a", "fig5a-authors") for run in runs_of(experiment)}
     assert {p.name for p in POLICIES.glob("*.pt")} == names
 
 
@@ -89,3 +91,20 @@ def test_the_peer_figure_is_redrawn_from_the_kept_runs_without_training(tmp_path
     peer_sb3.main()
     assert png.stat().st_size > 10_000
     assert "sb3-sac-s0" in capsys.readouterr().out
+
+
+def test_the_two_sacs_table_is_what_their_progress_files_say():
+    # docs/results.md, section 7: per seed, validations at or above the neutral action's
+    # 2.855, and the entropy and q_mean at the last validation.
+    def row(experiment, prefix):
+        out = []
+        for run in runs_of(experiment):
+            if run.name.startswith(prefix):
+                rows = plots.read_progress(run)
+                out.append((sum(r["eval_return"] >= 2.855 for r in rows),
+                            round(rows[-1]["entropy"], 2), round(rows[-1]["q_mean"], 2)))
+        return out
+    assert row("fig5a", "sac") == [(9, -20.31, 5.03), (8, -16.36, 3.02), (14, -18.51, 4.78)]
+    assert row("fig5a-authors", "sac") == [(0, 11.35, 0.59), (9, 11.35, 0.55), (1, 11.36, 0.46)]
+    text = REPORT.read_text()
+    assert "| 9, 8, 14 | 0, 9, 1 |" in text and "−20.3, −16.4, −18.5 nats | 11.35, 11.35, 11.36" in text
