@@ -75,11 +75,12 @@ class Recorder:
 
     def __call__(self, info):
         self.step += 1
-        reward = info["reward_forward"] + info["reward_drift"]
-        *inside, last = info["frames"]
-        self.frames += [annotate(f, self.step, self.ret, self.label, self.speed) for f in inside]
-        self.ret += reward
-        self.frames.append(annotate(last, self.step, self.ret, self.label, self.speed))
+        # The step's last frame shows the return with its reward; a step that ended
+        # before its first frame was due (a fall within 1/fps s) has none.
+        frames, before = info["frames"], self.ret
+        self.ret += info["reward_forward"] + info["reward_drift"]
+        self.frames += [annotate(f, self.step, self.ret if k == len(frames) - 1 else before,
+                                 self.label, self.speed) for k, f in enumerate(frames)]
 
 
 def side_by_side(left, right):

@@ -1,8 +1,9 @@
 """Every command of every lab, and of its answers page, runs, so the labs keep working as
 the code changes.
 
-Training commands run with a small budget (20 steps, a validation every 10); everything
-else runs as written, in a scratch folder. A lab's `python -m pytest ...` names tests of
+Training commands run with a small budget (20 steps, a validation every 10), rollouts with
+one episode and videos with 2 frames per simulated second; everything else runs as
+written, in a scratch folder. A lab's `python -m pytest ...` names tests of
 this very suite, which run here anyway: the command is checked to select at least one
 (`--collect-only`; pytest exits with 5 when it selects none), not run a second time. The
 same goes for `python -m labs.check N [--build]`: tests/test_lab_exercises.py runs each
@@ -29,7 +30,8 @@ LAB_CHECKS = ({f"python -m labs.check {p.values[0]}" for p in BREAKS}
               | {f"python -m labs.check {lab} --build" for lab in BUILDS})
 FAST = [(r"--steps \d+", "--steps 20 --set eval_every=10 --set eval_episodes=1"),
         (r"--episodes \d+", "--episodes 1"),
-        (r"bench_baselines --seeds \d+", "bench_baselines --seeds 1")]
+        (r"bench_baselines --seeds \d+", "bench_baselines --seeds 1"),
+        (r"(--video \S+)", r"\1 --fps 2")]          # 2 frames per simulated second, not 25
 
 
 def commands(lab):

@@ -88,6 +88,16 @@ def test_the_overlay_draws_each_leg_s_centre_and_the_numbers():
     assert (image[:50, :300] < 128).any()            # the text, at the top left
 
 
+def test_a_step_that_ends_before_its_first_frame_adds_its_reward_and_no_frame():
+    frame = {"rgb": np.zeros((36, 64, 3), np.uint8), "t": 0.5, "rpy": np.zeros(3),
+             "centres_px": np.zeros((4, 2))}
+    recorder = video.Recorder()
+    recorder({"frames": [frame, frame], "reward_forward": 0.3, "reward_drift": -0.1})
+    recorder({"frames": [], "reward_forward": 0.1, "reward_drift": 0.0})     # fell at once
+    assert len(recorder.frames) == 2 and recorder.step == 2
+    assert recorder.ret == pytest.approx(0.3)
+
+
 def test_side_by_side_holds_both_episodes_and_the_shorter_one_waits():
     a = [Image.new("RGB", (4, 3), (255, 0, 0))] * 2
     b = [Image.new("RGB", (4, 3), (0, 0, 255))] * 5
