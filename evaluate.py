@@ -220,7 +220,8 @@ def make_env(env_id, **kwargs):
 
 def evaluate(policy, env_id, episodes, seed, film=None, gui=False):
     """Print one line per episode and a mean. With film (a dict of fps, speed, camera,
-    label), episode 0 is filmed: returns (the episodes' summaries, its frames or None)."""
+    label), episode 0 is filmed: returns (the episodes' summaries, its video.Recorder or
+    None)."""
     kwargs = {"render_mode": "human"} if gui else {"render_mode": "rgb_array"} if film else {}
     if film:
         kwargs.update(frame_every=1.0 / film["fps"], camera=film["camera"])
@@ -242,7 +243,7 @@ def evaluate(policy, env_id, episodes, seed, film=None, gui=False):
     low, high = wilson_interval(goals, episodes)
     print(f"mean return {mean:.3f}; reached the goal {goals}/{episodes} "
           f"(95 % interval of the rate: {low:.2f}-{high:.2f})")
-    return results, recorder and recorder.frames
+    return results, recorder
 
 
 def wilson_interval(k, n, z=1.96):
@@ -515,6 +516,8 @@ def check_args(args):
         raise UsageError(f"{modes[0]} takes no run folder")
     if args.band and not (args.fig5a or args.fig4):
         raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
+    if args.video and args.gui:
+        raise UsageError("--video films headless and --gui opens the window: give one of them")
     if figures and (args.video or args.gui):
         raise UsageError("--video and --gui show a rollout of one run, not a figure")
     if args.fig6 and len(args.runs) != 1:
@@ -552,13 +555,15 @@ def film_of(args, label):
 
 
 def write_film(args, films):
-    """Write --video: one episode's frames, or two side by side."""
+    """Write --video: one episode's frames, or two side by side (video.Recorders)."""
     if not args.video:
         return
-    frames = films[0] if len(films) == 1 else video.side_by_side(*films)
-    size = video.write(frames, args.video, args.fps, args.speed)
+    frames = films[0].frames if len(films) == 1 else \
+        video.side_by_side(*(film.frames for film in films))
+    fps = films[0].rate(args.fps)
+    size = video.write(frames, args.video, fps, args.speed)
     print(f"video of episode 0 (seed {args.seed}): {args.video}, {len(frames)} frames at "
-          f"{args.fps:g} per simulated second, played at {args.speed:g}x, {size / 1e6:.1f} MB")
+          f"{fps:.4g} per simulated second, played at {args.speed:g}x, {size / 1e6:.1f} MB")
 
 
 def _stop(signum, frame):

@@ -18,11 +18,11 @@ from PIL import Image, ImageDraw
 
 import run_folder
 from algos.common import umask
+from envs.camera import LEG_COLOURS
 from run_folder import UsageError
 
 FORMATS = (".gif", ".mp4")
 MP4_PACKAGE = "imageio-ffmpeg"
-LEG_COLOURS = ((214, 39, 40), (31, 119, 180), (255, 127, 14), (44, 160, 44))   # LF RF LH RH
 MARKER = 5                       # px, the radius of a centre's marker
 
 
@@ -71,16 +71,22 @@ class Recorder:
 
     def __init__(self, label=None, speed=1.0):
         self.label, self.speed = label, speed
-        self.frames, self.step, self.ret = [], 0, 0.0
+        self.frames, self.times, self.step, self.ret = [], [], 0, 0.0
 
     def __call__(self, info):
         self.step += 1
         # The step's last frame shows the return with its reward; a step that ended
         # before its first frame was due (a fall within 1/fps s) has none.
         frames, before = info["frames"], self.ret
+        self.times += [f["t"] for f in frames]
         self.ret += info["reward_forward"] + info["reward_drift"]
         self.frames += [annotate(f, self.step, self.ret if k == len(frames) - 1 else before,
                                  self.label, self.speed) for k, f in enumerate(frames)]
+
+    def rate(self, asked):
+        """Frames per simulated second as taken: a whole number of physics ticks apart, so
+        `asked` (--fps) rounded to the tick (30 asked is 30.77 at 2.5 ms ticks)."""
+        return 1.0 / np.median(np.diff(self.times)) if len(self.times) > 1 else asked
 
 
 def side_by_side(left, right):

@@ -15,6 +15,9 @@ CAMERAS = ("side", "chase")
 FOV = 50.0                  # vertical field of view, degrees
 NEAR, FAR = 0.05, 20.0      # clipping planes, m
 SIDE_DISTANCE, SIDE_HEIGHT = 2.6, 0.25   # m from the trunk, and above it
+# Each leg's colour where the centres are drawn (the video's overlay, the GUI's points):
+# LF red, RF blue, LH orange, RH green, 0-255.
+LEG_COLOURS = ((214, 39, 40), (31, 119, 180), (255, 127, 14), (44, 160, 44))
 
 
 def matrices(camera, target, size, client):

@@ -260,7 +260,7 @@ class LaelapsEnv(gym.Env):
     def _show_centres(self):
         """The four ellipse centres as points in the PyBullet window (colours: LF red, RF
         blue, LH orange, RH green), replacing the last step's."""
-        colours = [[0.84, 0.15, 0.16], [0.12, 0.47, 0.71], [1.0, 0.5, 0.05], [0.17, 0.63, 0.17]]
+        colours = (np.array(cameras.LEG_COLOURS) / 255).tolist()
         kwargs = {} if self._debug_points < 0 else {"replaceItemUniqueId": self._debug_points}
         self._debug_points = p.addUserDebugPoints(self.centres_world().tolist(), colours,
                                                   pointSize=8,

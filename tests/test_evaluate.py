@@ -158,6 +158,7 @@ BAD_INPUT = {
         (["--policy", "neutral", "--video", "v.gif", "--fps", "0"], "--fps must lie in [1, 100]"),
         (["--policy", "neutral", "--video", "v.gif", "--speed", "0"], "--speed must lie in"),
         (["--policy", "neutral", "--env", "Pendulum-v1", "--video", "v.gif"], "films Laelaps II"),
+        (["--policy", "neutral", "--video", "v.gif", "--gui"], "give one of them"),
         (["--policy", "neutral", "--video", "/nowhere/v.gif"], "the folder /nowhere does not exist"),
         (["--policy", "neutral", "--video", "{gif_folder}"], "is a folder, not a file name"),
         (["{sac}", "--fig5a", "/nowhere/f.png"], "--fig5a /nowhere/f.png: the folder /nowhere"),

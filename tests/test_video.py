@@ -98,6 +98,17 @@ def test_a_step_that_ends_before_its_first_frame_adds_its_reward_and_no_frame():
     assert recorder.ret == pytest.approx(0.3)
 
 
+def test_the_video_plays_at_the_rate_its_frames_were_taken():
+    # --fps 30 asks for a frame every 13.3 ticks of 2.5 ms; they come every 13 (30.77 per
+    # simulated second), and a GIF played at 30 would run 2.5 % slow.
+    recorder = video.Recorder()
+    frame = {"rgb": np.zeros((36, 64, 3), np.uint8), "rpy": np.zeros(3), "centres_px": np.zeros((4, 2))}
+    recorder({"frames": [{**frame, "t": 13 * 0.0025 * k} for k in (1, 2, 3)],
+              "reward_forward": 0.0, "reward_drift": 0.0})
+    assert recorder.rate(30.0) == pytest.approx(1 / (13 * 0.0025))
+    assert video.Recorder().rate(30.0) == 30.0
+
+
 def test_side_by_side_holds_both_episodes_and_the_shorter_one_waits():
     a = [Image.new("RGB", (4, 3), (255, 0, 0))] * 2
     b = [Image.new("RGB", (4, 3), (0, 0, 255))] * 5
