@@ -38,8 +38,8 @@ import ray
 
 import numerics
 import run_folder
-import train
-from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, STOP_SIGNALS
+import runner
+from algos.plumbing import CHECKPOINT, KILL_AT_SAVE, PROGRESS, STOP_SIGNALS
 from run_folder import CONFIG, UsageError
 
 ROOT = Path(__file__).resolve().parent
@@ -124,7 +124,7 @@ def train_task(algo, env_id, cfg, key, mailbox, cpus):
         return None
 
     try:
-        code = train.run(algo, env_id, cfg, run_dir, resume=(run_dir / CHECKPOINT).exists(),
+        code = runner.run(algo, env_id, cfg, run_dir, resume=(run_dir / CHECKPOINT).exists(),
                          interactive=False, hook=ship, shown_as=key)
         ray.get(mailbox.put.remote(key, attempt, files_of(run_dir)))    # with the figure
         return code

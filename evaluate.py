@@ -46,8 +46,10 @@ import plots
 import run_folder
 import video
 from algos import ALGOS
-from algos.common import (CHECKPOINT, STOP_SIGNALS, MiB, check_memory, episode, load_checkpoint,
-                          load_states, read_data, to_env_action)
+from algos.config import check_memory
+from algos.core import episode, to_env_action
+from algos.plumbing import (CHECKPOINT, STOP_SIGNALS, MiB, load_checkpoint, load_states, read_data,
+                            renamed)
 from envs.baselines import yaw_feedback
 from run_folder import UsageError, read_settings
 
@@ -128,6 +130,7 @@ class PolicyParts:
         return {name: getattr(self.agent, name).state_dict() for name in self.agent.POLICY_PARTS}
 
     def load_state_dict(self, state):
+        state = renamed(state, getattr(self.agent, "RENAMED", {}))
         for name in self.agent.POLICY_PARTS:     # a missing part is a KeyError
             getattr(self.agent, name).load_state_dict(state[name])
 
@@ -189,7 +192,7 @@ def is_laelaps(env_id):
 
 
 def rollout(env, policy, seed, recorder=None):
-    """One episode (common.episode); returns its summary and, for Laelaps, the sampled
+    """One episode (algos.core.episode); returns its summary and, for Laelaps, the sampled
     trajectory. With a video.Recorder, it gets every step's info (and so its frames)."""
     samples = defaultdict(list)
 

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import run_folder  # noqa: E402
-from algos.common import PROGRESS, read_progress_csv  # noqa: E402
+from algos.plumbing import PROGRESS, read_progress_csv  # noqa: E402
 from robot.params import MAX_TORQUE  # noqa: E402   (the limit drawn on Fig. 6b)
 
 def read_progress(run_dir):

@@ -2,7 +2,7 @@
 
     RUN/config.json      every setting (the one file a resume reads its settings from)
     RUN/progress.csv     one row per validation, steps strictly increasing
-    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/common.py)
+    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/plumbing.py)
     RUN/.lock            held by the process that trains RUN
 
 What each promises (docs/run-folders.md): a folder is never overwritten; one process at a
@@ -10,6 +10,7 @@ time trains it; a kill at any moment leaves it resumable; and everything read fr
 untrusted input, checked against what train.py can have written: a shared folder can
 never run code or crash a command with a traceback.
 """
+import dataclasses
 import errno
 import fcntl
 import json
@@ -21,8 +22,11 @@ from contextlib import contextmanager
 from pathlib import Path
 
 import envs
+import numerics
 from algos import ALGOS
-from algos.common import CHECKPOINT, PROGRESS, MiB, config_from_dict, read_data, read_progress_csv
+from algos.config import config_from_dict
+from algos.plumbing import (CHECKPOINT, PROGRESS, MiB, load_checkpoint, read_data,
+                            read_progress_csv)
 
 CONFIG = "config.json"
 CONFIG_LIMIT = MiB                # train.py writes about 3 kB
@@ -245,3 +249,63 @@ def check_writable(path, option):
         raise UsageError(f"{option} {path}: exists and may not be written (permission denied)")
     if not os.access(path.parent, os.W_OK):
         raise UsageError(f"{option} {path}: cannot write in {path.parent} (permission denied)")
+
+
+# --- Resuming a run ------------------------------------------------------------------------
+def resume_job(run_dir, algo, steps):
+    """(job, settings to record) that continue run_dir, or None when it is already complete.
+
+    A folder with config.json and no checkpoint.pt is a run that never saved one: planned
+    by a stopped multi-run command, or killed in its first save (its progress.csv then has
+    at most the one row written before that save). It starts again from step 0. More rows
+    and no checkpoint mean the checkpoint was lost: refused, so the rows are never lost.
+    """
+    try:
+        settings = read_settings(run_dir)
+    except UsageError as err:
+        raise UsageError(f"cannot resume {run_dir}: {err}") from None
+    if algo and algo != [settings["algo"]]:
+        raise UsageError(f"--algo {' '.join(algo)} but {run_dir} is a {settings['algo']} run")
+    check_same_numerics(run_dir, settings)
+    check_unlocked(run_dir)
+    started = (run_dir / CHECKPOINT).exists()
+    try:
+        rows = read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
+        state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"]) if started else {"step": 0}
+        if started and not (isinstance(state.get("step"), int)
+                            and same_run(dataclasses.asdict(settings["config"]),
+                                                     state.get("config"))):
+            raise ValueError(f"the checkpoint {run_dir / CHECKPOINT} is not of the run that "
+                             f"{run_dir / CONFIG} describes")
+    except (OSError, ValueError) as err:
+        raise UsageError(f"cannot resume {run_dir}: {err}") from None
+    if not started and len(rows) > 1:
+        raise UsageError(f"cannot resume {run_dir}: {PROGRESS} has {len(rows)} rows but there "
+                         f"is no {CHECKPOINT}; to train it again from step 0, move {PROGRESS} away")
+    step, cfg = state["step"], settings["config"]
+    if steps is not None:
+        if steps < step:
+            raise UsageError(f"--steps {steps}: {run_dir} is already at step {step}; a resume "
+                             "can only train longer")
+        cfg = dataclasses.replace(cfg, total_steps=steps)
+    if step >= cfg.total_steps:
+        print(f"{run_dir}: complete at {step} steps, nothing to do", file=sys.stderr)
+        return None
+    settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
+    return (settings["algo"], settings["env"], cfg, run_dir, started), settings
+
+
+def check_same_numerics(run_dir, settings):
+    """A resumed run goes on computing as it began (numerics.py); a run made before
+    config.json recorded it was made natively."""
+    record = settings.get("numerics")
+    made = record.get("mode") if isinstance(record, dict) else "native"
+    if made not in numerics.MODES:
+        raise UsageError(f"cannot resume {run_dir}: {CONFIG} gives numerics mode {made!r}, "
+                         "not portable or native")
+    if made != numerics.mode():
+        when = "" if isinstance(record, dict) else " (it was made before runs recorded it)"
+        how = ("with --native" if made == "native"
+               else "in portable numerics (no --native, no LAELAPS_NUMERICS=native)")
+        raise UsageError(f"{run_dir} was trained with {made} numerics{when}: resume it {how}, "
+                         "so that it goes on computing as it began")

@@ -19,12 +19,9 @@ import dataclasses
 import importlib.util
 import itertools
 import json
-import multiprocessing
 import os
-import signal
 import subprocess
 import sys
-import time
 from importlib.metadata import version
 from pathlib import Path
 
@@ -34,14 +31,12 @@ import numerics
 numerics.configure(native=__name__ == "__main__" and "--native" in sys.argv[1:])
 
 import gymnasium as gym
-import torch
 
 import envs  # registers the Laelaps env ids
-import plots
 import run_folder
+import runner
 from algos import ALGOS
-from algos.common import (CHECKPOINT, PROGRESS, STOP_SIGNALS, CheckpointError, Diverged,
-                          ProgressLog, check_memory, config_fields, load_checkpoint)
+from algos.config import check_memory, config_fields
 from run_folder import CONFIG, UsageError
 
 DEFAULT_ENV = "Laelaps-Ramp10-v0"
@@ -113,176 +108,6 @@ def run_settings(algo, env_id, cfg):
             "numerics": numerics.record(),
             "python": sys.version.split()[0], "git_commit": commit,
             "command": " ".join(sys.argv)}
-
-
-# --- Progress on the terminal ---------------------------------------------------------------------
-class Progress:
-    """A progress line: steps, steps per second, the latest validation, time left.
-
-    On a terminal it redraws one line; elsewhere (a log file, a worker) it prints one line
-    per validation. With a TensorBoard writer, each validation row goes there too.
-    """
-
-    def __init__(self, name, total, interactive, writer=None, hook=None):
-        self.name, self.total, self.interactive, self.writer = name, total, interactive, writer
-        self.hook = hook
-        self.start_step, self.t0, self.last_draw, self.latest = None, time.time(), 0.0, None
-
-    def __call__(self, step, row):
-        """Draw; then the hook's answer (a Ray task's: the driver's stop, if any)."""
-        self.draw(step, row)
-        return self.hook(step, row) if self.hook is not None else None
-
-    def draw(self, step, row):
-        if self.start_step is None:             # the first call comes after the first step
-            self.start_step = step - 1
-        if row is not None:
-            self.latest = row
-            if self.writer is not None:         # the same row; progress.csv stays the record
-                for key, value in row.items():
-                    if key != "step":
-                        self.writer.add_scalar(key, value, step)
-                self.writer.flush()
-        now = time.time()
-        if not (row is not None or (self.interactive and now - self.last_draw > 0.25)):
-            return
-        self.last_draw = now
-        rate = (step - self.start_step) / max(now - self.t0, 1e-9)
-        left = (self.total - step) / rate if rate > 0 else float("nan")
-        latest = (f"eval {self.latest['eval_return']:8.3f} @ {int(self.latest['step'])}"
-                  if self.latest else "eval -")
-        line = (f"{self.name} | {step}/{self.total} steps | {rate:6.1f} steps/s | {latest} | "
-                f"left {int(left // 60)}m{int(left % 60):02d}s")
-        if self.interactive:
-            print("\r" + line, end="", file=sys.stderr, flush=True)
-        else:
-            print(line, file=sys.stderr, flush=True)
-
-
-# --- One run ------------------------------------------------------------------------------------
-def run(algo, env_id, cfg, run_dir, resume, interactive, tensorboard=False, hook=None,
-        shown_as=None):
-    """Train one run into run_dir, holding its lock. Returns 0; 128 + the signal's number
-    after Ctrl-C or SIGTERM (a checkpoint is saved); 1 if the training diverged or a write
-    failed (the last checkpoint is kept); 2 if another process trains run_dir. With
-    tensorboard, the validation rows also go to run_dir/tensorboard/. hook(step, row) is
-    called after every step (as Progress says). Messages name the folder shown_as (a Ray
-    task trains a copy of it), or run_dir."""
-    train_fn = ALGOS[algo].train
-    run_dir = Path(run_dir)
-    try:
-        with run_folder.locked(run_dir):
-            run_folder.remove_orphans(run_dir)
-            if not resume:
-                # A run whose first checkpoint was never written (killed in its first save)
-                # starts again: the row it may have written is written again.
-                ProgressLog(run_dir).resume_at(0)
-            return _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboard,
-                          hook, shown_as or run_dir)
-    except UsageError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-
-
-def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboard, hook, shown):
-    writer = None
-    if tensorboard:
-        from torch.utils.tensorboard import SummaryWriter   # optional: checked by plan()
-        writer = SummaryWriter(log_dir=str(run_dir / "tensorboard"))
-    progress = Progress(f"{algo} {env_id} s{cfg.seed}", cfg.total_steps, interactive, writer,
-                        hook)
-    t0 = time.time()
-    try:
-        train_fn(lambda: gym.make(env_id), cfg, run_dir=run_dir, resume=resume, progress=progress)
-    except KeyboardInterrupt as stop:
-        # A second signal may have cut the save short: say what is on disk, not what was meant.
-        name = stop.args[0] if stop.args else "SIGINT"
-        print(f"\ninterrupted ({name}): {kept_checkpoint(run_dir, algo)} is kept in {shown}\n"
-              f"resume with: python train.py --resume {shown}{native_flag()}", file=sys.stderr)
-        return 128 + signal.Signals[name].value
-    except CheckpointError as err:
-        print(f"error: cannot resume {shown}: {err}", file=sys.stderr)
-        return 2
-    except (Diverged, OSError) as err:
-        print(f"\nerror: {algo} run {shown} stopped: {err}; {kept_checkpoint(run_dir, algo)} "
-              "is kept", file=sys.stderr)
-        return 1
-    finally:
-        if writer is not None:
-            writer.close()
-        rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
-        if rows:
-            try:
-                plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
-                                      title=f"{algo} on {env_id}, seed {cfg.seed}")
-            except KeyboardInterrupt:       # one more Ctrl-C: no figure, the run is whole
-                pass
-    best = max(rows, key=lambda r: r["eval_return"])
-    if interactive:
-        print(file=sys.stderr)
-    print(f"done: {algo} on {env_id}, seed {cfg.seed}: last validation return "
-          f"{rows[-1]['eval_return']:.3f}, best {best['eval_return']:.3f} at step {int(best['step'])}, "
-          f"wall time {time.time() - t0:.0f} s\nfiles: {shown}/ (config.json, progress.csv, "
-          f"{CHECKPOINT}, learning_curve.png)")
-    return 0
-
-
-def kept_checkpoint(run_dir, algo):
-    """What a stopped run has on disk, for its last message."""
-    try:
-        return f"the checkpoint of step {load_checkpoint(run_dir / CHECKPOINT, algo)['step']}"
-    except (OSError, ValueError):
-        return "no checkpoint (a resume starts it at step 0)"
-
-
-def worker(algo, env_id, cfg, run_dir, resume, tensorboard):
-    # Its own process group: a Ctrl-C at the terminal reaches the parent alone, which
-    # passes it on to each worker once (run_many). Otherwise a worker would get the
-    # terminal's and the parent's, and a second signal interrupts without a checkpoint.
-    os.setpgrp()
-    torch.set_num_threads(1)            # parallel runs: one core each
-    sys.exit(run(algo, env_id, cfg, run_dir, resume, interactive=False, tensorboard=tensorboard))
-
-
-def run_many(jobs, workers, tensorboard, resume_command):
-    """Run (algo, env_id, cfg, run_dir, resume) jobs in up to `workers` processes.
-
-    Ctrl-C or SIGTERM of this process is passed on to every running worker, each of which
-    saves its checkpoint and stops; no new run starts; the command that resumes all of
-    them is printed.
-    """
-    # One thread per worker for numpy's BLAS too (torch's is set in `worker`): a spawned
-    # interpreter reads these at import. Workers with numpy's default BLAS threads trained
-    # slower (docs/performance.md).
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-    ctx = multiprocessing.get_context("spawn")
-    pending, running, codes = list(jobs), [], []
-    stopped, passed_on = [], {}           # signals received; how many each worker was sent
-    previous = {s: signal.signal(s, lambda signum, frame: stopped.append(signum))
-                for s in STOP_SIGNALS}
-    try:
-        while running or (pending and not stopped):
-            while pending and not stopped and len(running) < workers:
-                proc = ctx.Process(target=worker, args=(*pending.pop(0), tensorboard))
-                proc.start()
-                running.append(proc)
-            for proc in running[:]:
-                for signum in stopped[passed_on.setdefault(proc.pid, 0):]:
-                    os.kill(proc.pid, signum)
-                passed_on[proc.pid] = len(stopped)
-                if not proc.is_alive():
-                    codes.append(proc.exitcode)
-                    running.remove(proc)
-            time.sleep(0.2)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    if stopped:
-        print(f"\ninterrupted ({signal.Signals(stopped[0]).name}): resume every run with: "
-              f"{resume_command}", file=sys.stderr)
-        return 128 + stopped[0]
-    return 0 if all(code == 0 for code in codes) else 1
 
 
 # --- Command line ----------------------------------------------------------------------------------
@@ -358,65 +183,6 @@ def check_resume_options(args):
                          f"{', '.join(given)}, or start a new run")
 
 
-def resume_job(run_dir, algo, steps):
-    """(job, settings to record) that continue run_dir, or None when it is already complete.
-
-    A folder with config.json and no checkpoint.pt is a run that never saved one: planned
-    by a stopped multi-run command, or killed in its first save (its progress.csv then has
-    at most the one row written before that save). It starts again from step 0. More rows
-    and no checkpoint mean the checkpoint was lost: refused, so the rows are never lost.
-    """
-    try:
-        settings = run_folder.read_settings(run_dir)
-    except UsageError as err:
-        raise UsageError(f"cannot resume {run_dir}: {err}") from None
-    if algo and algo != [settings["algo"]]:
-        raise UsageError(f"--algo {' '.join(algo)} but {run_dir} is a {settings['algo']} run")
-    check_same_numerics(run_dir, settings)
-    run_folder.check_unlocked(run_dir)
-    started = (run_dir / CHECKPOINT).exists()
-    try:
-        rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
-        state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"]) if started else {"step": 0}
-        if started and not (isinstance(state.get("step"), int)
-                            and run_folder.same_run(dataclasses.asdict(settings["config"]),
-                                                     state.get("config"))):
-            raise ValueError(f"the checkpoint {run_dir / CHECKPOINT} is not of the run that "
-                             f"{run_dir / CONFIG} describes")
-    except (OSError, ValueError) as err:
-        raise UsageError(f"cannot resume {run_dir}: {err}") from None
-    if not started and len(rows) > 1:
-        raise UsageError(f"cannot resume {run_dir}: {PROGRESS} has {len(rows)} rows but there "
-                         f"is no {CHECKPOINT}; to train it again from step 0, move {PROGRESS} away")
-    step, cfg = state["step"], settings["config"]
-    if steps is not None:
-        if steps < step:
-            raise UsageError(f"--steps {steps}: {run_dir} is already at step {step}; a resume "
-                             "can only train longer")
-        cfg = dataclasses.replace(cfg, total_steps=steps)
-    if step >= cfg.total_steps:
-        print(f"{run_dir}: complete at {step} steps, nothing to do", file=sys.stderr)
-        return None
-    settings["config"] = dataclasses.asdict(cfg)         # a longer --steps is recorded
-    return (settings["algo"], settings["env"], cfg, run_dir, started), settings
-
-
-def check_same_numerics(run_dir, settings):
-    """A resumed run goes on computing as it began (numerics.py); a run made before
-    config.json recorded it was made natively."""
-    record = settings.get("numerics")
-    made = record.get("mode") if isinstance(record, dict) else "native"
-    if made not in numerics.MODES:
-        raise UsageError(f"cannot resume {run_dir}: {CONFIG} gives numerics mode {made!r}, "
-                         "not portable or native")
-    if made != numerics.mode():
-        when = "" if isinstance(record, dict) else " (it was made before runs recorded it)"
-        how = ("with --native" if made == "native"
-               else "in portable numerics (no --native, no LAELAPS_NUMERICS=native)")
-        raise UsageError(f"{run_dir} was trained with {made} numerics{when}: resume it {how}, "
-                         "so that it goes on computing as it began")
-
-
 def sweep_values(sweep, algo):
     """[(run-name suffix, --set item)] of --sweep FIELD=V1,V2,..., or one empty entry."""
     if sweep is None:
@@ -478,12 +244,7 @@ def resume_command(args, jobs):
     where = (f"--ray{'' if args.ray == 'local' else ' ' + args.ray}" if args.ray
              else f"--workers {args.workers or 1}")
     return (f"python train.py --resume {' '.join(str(job[3]) for job in jobs)} {where}"
-            f"{native_flag()}")
-
-
-def native_flag():
-    """What a printed command needs to compute as this one does."""
-    return " --native" if numerics.mode() == "native" else ""
+            f"{runner.native_flag()}")
 
 
 def plan(args):
@@ -502,7 +263,7 @@ def plan(args):
         if len(set(map(os.path.realpath, args.resume))) < len(args.resume):
             raise UsageError("--resume: a run folder is given twice")
         planned = [p for run_dir in args.resume
-                   if (p := resume_job(Path(run_dir), args.algo, args.steps)) is not None]
+                   if (p := run_folder.resume_job(Path(run_dir), args.algo, args.steps)) is not None]
         return [job for job, _ in planned], {job[3]: settings for job, settings in planned}
 
     if args.algo is None:
@@ -555,8 +316,8 @@ def main(argv=None):
         # The live line only on a terminal: with either stream sent to a file (a log,
         # nohup, a cluster job), one plain line per validation.
         interactive = sys.stderr.isatty() and sys.stdout.isatty()
-        return run(*jobs[0], interactive=interactive, tensorboard=args.tensorboard)
-    return run_many(jobs, args.workers or 1, args.tensorboard, resume_command(args, jobs))
+        return runner.run(*jobs[0], interactive=interactive, tensorboard=args.tensorboard)
+    return runner.run_many(jobs, args.workers or 1, args.tensorboard, resume_command(args, jobs))
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 import run_folder
-from algos.common import umask
+from algos.plumbing import umask
 from envs.camera import LEG_COLOURS
 from run_folder import UsageError
 
@@ -66,7 +66,7 @@ def _text(draw, xy, text):
 
 class Recorder:
     """One episode's annotated frames, collected step by step: call it with each step's
-    info (common.episode's each_step), in which a LaelapsEnv made with frame_every puts
+    info (algos.core.episode's each_step), in which a LaelapsEnv made with frame_every puts
     the frames taken inside the step."""
 
     def __init__(self, label=None, speed=1.0):

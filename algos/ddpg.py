@@ -31,8 +31,10 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (OPTIMIZERS, OUNoise, ReplayBuffer, TrainingRun, check_config, finite,
-                          grad_norm, make_optimizer, mlp, param, soft_update, to_env_action)
+from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
+from algos.core import (OPTIMIZERS, OUNoise, ReplayBuffer, finite, grad_norm, make_optimizer, mlp,
+                        soft_update, to_env_action)
+from algos.plumbing import TrainingRun, renamed
 
 ALGO = "ddpg"
 
@@ -40,49 +42,46 @@ ALGO = "ddpg"
 # --- 1. Config -------------------------------------------------------------------------------
 @dataclass
 class DDPGConfig:
-    total_steps: int = param(20_000, "env steps of training (paper 4.3: 20K)")
-    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    # The paper's section 4.2 and 4.3.
+    total_steps: int = param(20_000, "env steps of training (paper 4.3: 20K)", POSITIVE)
     hidden: tuple = param((500, 400), "hidden units of actor and critic (paper 4.2)")
-    lr_pi: float = param(1e-4, "actor learning rate (paper 4.2)")
-    lr_q: float = param(1e-3, "critic learning rate (paper 4.2)")
-    batch_size: int = param(128, "minibatch size N of eq. (5) (paper 4.2)")
-    buffer_size: int = param(10_000, "replay buffer size (paper 4.2: 10K)")
-    gamma: float = param(0.99, "discount γ (authors' earlier code)")
-    tau: float = param(1e-3, "soft target update τ (authors' earlier code)")
+    lr_pi: float = param(1e-4, "actor learning rate (paper 4.2)", RATE)
+    lr_q: float = param(1e-3, "critic learning rate (paper 4.2)", RATE)
+    batch_size: int = param(128, "minibatch size N of eq. (5) (paper 4.2)", POSITIVE)
+    buffer_size: int = param(10_000, "replay buffer size (paper 4.2: 10K)", POSITIVE)
+    eval_every: int = param(500, "env steps between validations (paper 4.3)", POSITIVE)
+    optimizer: str = param("adam", "adam, sgd or adabound (paper Fig. 4b)", OPTIMIZERS)
+    # --- Beyond the paper: the authors' earlier code, standard values, and options -------
+    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    gamma: float = param(0.99, "discount γ (authors' earlier code)", UNIT_INTERVAL)
+    tau: float = param(1e-3, "soft target update τ (authors' earlier code)", RATE)
     update_after: int = param(300, "env steps before the first update (authors' earlier code)")
     ou_mu: float = param(0.0, "OU noise mean μ (authors' earlier code)")
-    ou_theta: float = param(0.15, "OU noise mean reversion θ (authors' earlier code)")
-    ou_sigma: float = param(0.2, "OU noise scale σ (authors' earlier code)")
-    ou_dt: float = param(1.0, "OU time step dt, in env steps (standard: 1)")
+    ou_theta: float = param(0.15, "OU noise mean reversion θ (authors' earlier code)", POSITIVE)
+    ou_sigma: float = param(0.2, "OU noise scale σ (authors' earlier code)", NON_NEGATIVE)
+    ou_dt: float = param(1.0, "OU time step dt, in env steps (standard: 1)", POSITIVE)
+    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
+                                   "from one fixed start; docs/errata.md)", POSITIVE)
+    device: str = param("cpu", "torch device for the networks: cpu or cuda")
     weight_decay: float = param(0.0, "L2 weight decay of the critic (0: off; Lillicrap et al.: "
-                                     "1e-2)", option=True)
+                                     "1e-2)", NON_NEGATIVE, option=True)
     action_layer: str = param("input", "where the critic takes the action: input (with the "
                                        "state) or hidden (joined to the first hidden layer's "
-                                       "output: the authors' code)", option=True)
+                                       "output: the authors' code)", ("input", "hidden"),
+                              option=True)
     store_unclipped: bool = param(False, "store μ(s) + ε unclipped in the buffer (the env "
                                          "clamps: the authors' code)", option=True)
     init_final: float = param(0.0, "final layers of actor and critic drawn from ±init_final "
-                                   "(0: PyTorch's init; Lillicrap et al.: 3e-3)", option=True)
+                                   "(0: PyTorch's init; Lillicrap et al.: 3e-3)", NON_NEGATIVE,
+                              option=True)
     final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
-                            option=True)
-    eval_every: int = param(500, "env steps between validations (paper 4.3)")
-    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
-                                   "from one fixed start; docs/errata.md)")
-    optimizer: str = param("adam", "adam, sgd or adabound (paper Fig. 4b)")
-    device: str = param("cpu", "torch device for the networks: cpu or cuda")
+                            POSITIVE, option=True)
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "batch_size", "buffer_size", "tau",
-                                     "ou_theta", "ou_dt", "eval_every", "eval_episodes",
-                                     "final_lr"),
-                     unit_interval=("gamma", "tau"),
-                     choices={"optimizer": OPTIMIZERS, "action_layer": ("input", "hidden")},
-                     learning_rates=("lr_pi", "lr_q"),
-                     non_negative=("ou_sigma", "weight_decay", "init_final"))
+        check_config(self)
         if self.batch_size > self.buffer_size:
             raise ValueError(f"DDPGConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
-
 
 
 # What the authors' code sets differently (train.py --preset authors). ddpg_ellipse.yaml:
@@ -91,7 +90,7 @@ AUTHORS = {"lr_q": 1e-4, "action_layer": "hidden", "store_unclipped": True}
 
 
 # --- 2. Networks -----------------------------------------------------------------------------
-class Actor(nn.Module):
+class DeterministicPolicy(nn.Module):
     """μ(s) ∈ [−1, 1]^act_dim: tanh on the last layer; to_env_action scales it to the env."""
 
     def __init__(self, obs_dim, act_dim, hidden, init_final=0.0):
@@ -103,7 +102,7 @@ class Actor(nn.Module):
         return self.mu(o)
 
 
-class Critic(nn.Module):
+class QFunction(nn.Module):
     """Q(s, a): the state and the action concatenated at the input, or, with
     action_layer="hidden" (the authors' code, after Lillicrap et al.), the state through
     the first hidden layer alone and the action joined to its output:
@@ -137,17 +136,17 @@ def init_last_layer(net, bound):
 # --- 3. Losses ---------------------------------------------------------------------------------
 # Eq. (5): ∇_θμ J = 1/N Σ_i ∇_a Q(s, a | θ^Q)|_{s=s_i, a=μ(s_i)} ∇_θμ μ(s | θ^μ)|_{s_i}
 #   ⇔ gradient descent on  L_μ = −1/N Σ_i Q(s_i, μ(s_i))  (autograd applies the chain rule)
-def loss_pi(actor, critic, batch):
-    a = actor(batch["o"])
-    return -critic(batch["o"], a).mean(), a
+def loss_pi(pi, q, batch):
+    a = pi(batch["o"])
+    return -q(batch["o"], a).mean(), a
 
 
 # TD target: y = r + γ (1 − d) Q'(s', μ'(s')),   L_Q = 1/N Σ_i (Q(s_i, a_i) − y_i)²
-def loss_q(actor_targ, critic, critic_targ, batch, gamma):
+def loss_q(pi_targ, q, q_targ, batch, gamma):
     with torch.no_grad():                      # trap: the target must not be trained
-        y = batch["r"] + gamma * (1 - batch["d"]) * critic_targ(batch["o2"], actor_targ(batch["o2"]))
-    q = critic(batch["o"], batch["a"])
-    return ((q - y) ** 2).mean(), q
+        y = batch["r"] + gamma * (1 - batch["d"]) * q_targ(batch["o2"], pi_targ(batch["o2"]))
+    q_sa = q(batch["o"], batch["a"])
+    return ((q_sa - y) ** 2).mean(), q_sa
 
 
 # --- 4. Update -----------------------------------------------------------------------------------
@@ -156,43 +155,43 @@ class DDPG:
 
     def __init__(self, obs_dim, act_dim, cfg: DDPGConfig):
         self.cfg = cfg
-        self.actor = Actor(obs_dim, act_dim, cfg.hidden, cfg.init_final).to(cfg.device)
-        self.critic = Critic(obs_dim, act_dim, cfg.hidden, cfg.init_final,
-                             cfg.action_layer).to(cfg.device)
-        self.actor_targ = Actor(obs_dim, act_dim, cfg.hidden).to(cfg.device)
-        self.critic_targ = Critic(obs_dim, act_dim, cfg.hidden,
-                                  action_layer=cfg.action_layer).to(cfg.device)
-        self.actor_targ.load_state_dict(self.actor.state_dict())
-        self.critic_targ.load_state_dict(self.critic.state_dict())
-        for p in [*self.actor_targ.parameters(), *self.critic_targ.parameters()]:
+        self.pi = DeterministicPolicy(obs_dim, act_dim, cfg.hidden, cfg.init_final).to(cfg.device)
+        self.q = QFunction(obs_dim, act_dim, cfg.hidden, cfg.init_final,
+                           cfg.action_layer).to(cfg.device)
+        self.pi_targ = DeterministicPolicy(obs_dim, act_dim, cfg.hidden).to(cfg.device)
+        self.q_targ = QFunction(obs_dim, act_dim, cfg.hidden,
+                                action_layer=cfg.action_layer).to(cfg.device)
+        self.pi_targ.load_state_dict(self.pi.state_dict())
+        self.q_targ.load_state_dict(self.q.state_dict())
+        for p in [*self.pi_targ.parameters(), *self.q_targ.parameters()]:
             p.requires_grad_(False)            # targets move only by soft_update
-        self.pi_opt = make_optimizer(cfg.optimizer, self.actor.parameters(), cfg.lr_pi,
+        self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi,
                                      final_lr=cfg.final_lr)
-        self.q_opt = make_optimizer(cfg.optimizer, self.critic.parameters(), cfg.lr_q,
+        self.q_opt = make_optimizer(cfg.optimizer, self.q.parameters(), cfg.lr_q,
                                     weight_decay=cfg.weight_decay, final_lr=cfg.final_lr)
 
     def update(self, batch):
         cfg = self.cfg
         self.q_opt.zero_grad()
-        l_q, q = loss_q(self.actor_targ, self.critic, self.critic_targ, batch, cfg.gamma)
+        l_q, q = loss_q(self.pi_targ, self.q, self.q_targ, batch, cfg.gamma)
         l_q.backward()
-        grad_q = grad_norm(self.critic)
+        grad_q = grad_norm(self.q)
         self.q_opt.step()
 
         # The actor's loss goes through the critic: freeze the critic so that this step
         # computes no gradients for it.
-        for p in self.critic.parameters():
+        for p in self.q.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
-        l_pi, a = loss_pi(self.actor, self.critic, batch)
+        l_pi, a = loss_pi(self.pi, self.q, batch)
         l_pi.backward()
-        grad_pi = grad_norm(self.actor)
+        grad_pi = grad_norm(self.pi)
         self.pi_opt.step()
-        for p in self.critic.parameters():
+        for p in self.q.parameters():
             p.requires_grad_(True)
 
-        soft_update(self.actor_targ, self.actor, cfg.tau)
-        soft_update(self.critic_targ, self.critic, cfg.tau)
+        soft_update(self.pi_targ, self.pi, cfg.tau)
+        soft_update(self.q_targ, self.q, cfg.tau)
         # Diagnostics. q_mean, q_max beside the returns seen: a critic that overestimates.
         # saturation: the share of μ(s) at the tanh's edge, where the actor learns no more.
         return {"loss_q": l_q.item(), "loss_pi": l_pi.item(), "q_mean": q.mean().item(),
@@ -205,7 +204,7 @@ class DDPG:
         """μ(s), plus exploration noise when given, clipped to [−1, 1] (unless
         store_unclipped: the authors' code leaves the clamp to the env)."""
         o = torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device)
-        a = finite(self.actor(o), "the actor's μ(s)").cpu().numpy()
+        a = finite(self.pi(o), "the actor's μ(s)").cpu().numpy()
         if noise is None:
             return a
         return a + noise if self.cfg.store_unclipped else np.clip(a + noise, -1.0, 1.0)
@@ -214,13 +213,16 @@ class DDPG:
         """The deterministic policy, for validation and evaluation: μ(s)."""
         return self.act(o)
 
-    PARTS = ("actor", "critic", "actor_targ", "critic_targ", "pi_opt", "q_opt")  # in a checkpoint
-    POLICY_PARTS = ("actor",)              # all that policy() needs (evaluate --export-policy)
+    PARTS = ("pi", "q", "pi_targ", "q_targ", "pi_opt", "q_opt")  # in a checkpoint
+    # The parts' names in checkpoints and policy files written before they were renamed.
+    RENAMED = {"actor": "pi", "critic": "q", "actor_targ": "pi_targ", "critic_targ": "q_targ"}
+    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
         return {name: getattr(self, name).state_dict() for name in self.PARTS}
 
     def load_state_dict(self, state):
+        state = renamed(state, self.RENAMED)
         for name in self.PARTS:              # every part: a missing one is a KeyError
             getattr(self, name).load_state_dict(state[name])
 
@@ -234,26 +236,31 @@ LOGGED = {"loss_q": "mean", "loss_pi": "mean", "q_mean": "mean", "q_max": "max",
 def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
     """Train DDPG on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir, resume, progress: as common.TrainingRun, which does the plumbing (validation,
+    run_dir, resume, progress: as plumbing.TrainingRun, which does the plumbing (validation,
     log, checkpoints, Ctrl-C). Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
-    agent = DDPG(run.obs_dim, run.act_dim, cfg)
-    buf = ReplayBuffer(run.obs_dim, run.act_dim, cfg.buffer_size, cfg.device)
-    noise = OUNoise(run.act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, run.rng)
+    env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
+    agent = DDPG(obs_dim, act_dim, cfg)
+    buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
+    noise = OUNoise(act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, rng)
     # The OU state is not in the checkpoint: every episode starts it afresh, a resumed
     # run's first one too.
-    o = run.start(agent=agent, buffer=buf)                                # plumbing
+    o, ep_ret = run.start(agent=agent, buffer=buf), 0.0                 # plumbing
     noise.reset()
-    for _ in run.steps(agent.policy, LOGGED):                             # plumbing
-        a = agent.act(o, noise())
-        o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
-        # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
-        # episode was cut short, not ended: the value of s' still counts in the target.
-        buf.store(o, a, r, o2, terminated)
-        o = o_next
-        if terminated or truncated:
-            noise.reset()
-        if buf.n >= cfg.update_after:
-            run.record(agent.update(buf.sample(cfg.batch_size, run.rng)))
-    return run.finish()
+    with run:                                      # plumbing: a Ctrl-C waits for end_step
+        for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
+            a = agent.act(o, noise())
+            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
+            # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
+            # episode was cut short, not ended: the value of s' still counts in the target.
+            buf.store(o, a, r, o2, terminated)
+            o, ep_ret = o2, ep_ret + r
+            if terminated or truncated:
+                o, ep_ret = run.next_episode(ep_ret), 0.0   # plumbing: logs ep_ret, env.reset()
+                noise.reset()
+            if buf.n >= cfg.update_after:
+                stats = agent.update(buf.sample(cfg.batch_size, rng))
+                run.record(stats)                                  # plumbing: for the log
+            run.end_step(t + 1, agent.policy, LOGGED)   # plumbing: validate, log, save if due
+    return run.finish()                                                    # plumbing

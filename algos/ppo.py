@@ -33,8 +33,9 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (OPTIMIZERS, TrainingRun, check_config, finite, grad_norm, make_optimizer,
-                          mlp, param, to_env_action)
+from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
+from algos.core import OPTIMIZERS, finite, grad_norm, make_optimizer, mlp, to_env_action
+from algos.plumbing import TrainingRun
 
 ALGO = "ppo"
 
@@ -42,56 +43,57 @@ ALGO = "ppo"
 # --- 1. Config -------------------------------------------------------------------------------
 @dataclass
 class PPOConfig:
-    total_steps: int = param(25_000, "env steps of training (paper 4.3: PPO needed 25K)")
-    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    # The paper's section 4.2 and 4.3.
+    total_steps: int = param(25_000, "env steps of training (paper 4.3: PPO needed 25K)",
+                             POSITIVE)
     hidden: tuple = param((64, 64), "hidden units of actor and critic (paper 4.2)")
-    lr_pi: float = param(1e-3, "actor learning rate (paper 4.2)")
-    lr_v: float = param(1e-3, "critic learning rate (paper 4.2)")
-    rollout_steps: int = param(256, "env steps T per rollout, the 'trajectory size' (paper 4.2)")
-    minibatch_size: int = param(64, "minibatch size (paper 4.2)")
-    epochs: int = param(30, "passes over each rollout (paper 4.2)")
-    gamma: float = param(0.99, "discount γ (standard value; the paper is silent)")
-    lam: float = param(0.95, "GAE λ (standard value, Schulman et al. 2016; paper silent)")
-    clip_eps: float = param(0.2, "clip range ε of eq. (7) (standard value of [19]; paper silent)")
+    lr_pi: float = param(1e-3, "actor learning rate (paper 4.2)", RATE)
+    lr_v: float = param(1e-3, "critic learning rate (paper 4.2)", RATE)
+    rollout_steps: int = param(256, "env steps T per rollout, the 'trajectory size' (paper 4.2)",
+                               POSITIVE)
+    minibatch_size: int = param(64, "minibatch size (paper 4.2)", POSITIVE)
+    epochs: int = param(30, "passes over each rollout (paper 4.2)", POSITIVE)
+    eval_every: int = param(500, "env steps between validations (paper 4.3)", POSITIVE)
+    optimizer: str = param("adam", "adam, sgd or adabound", OPTIMIZERS)
+    # --- Beyond the paper: standard values, and options -----------------------------------
+    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    gamma: float = param(0.99, "discount γ (standard value; the paper is silent)", UNIT_INTERVAL)
+    lam: float = param(0.95, "GAE λ (standard value, Schulman et al. 2016; paper silent)",
+                       UNIT_INTERVAL)
+    clip_eps: float = param(0.2, "clip range ε of eq. (7) (standard value of [19]; paper silent)",
+                            POSITIVE)
     log_std_init: float = param(-0.5, "initial log σ of the Gaussian policy (standard value)")
     normalize_adv: bool = param(True, "normalise advantages (standard practice; where: "
                                       "normalize_over)")
+    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
+                                   "from one fixed start; docs/errata.md)", POSITIVE)
+    device: str = param("cpu", "torch device for the networks: cpu or cuda")
     normalize_over: str = param("minibatch", "normalise advantages per minibatch (SB3) or "
                                              "over the rollout (Spinning Up; the authors' code)",
-                                option=True)
+                                ("minibatch", "rollout"), option=True)
     shuffle: bool = param(True, "minibatches drawn in a random order each epoch (false: in "
                                 "order, the authors' code)", option=True)
     tanh_mu: bool = param(False, "a tanh on μ(s) (the authors' code)", option=True)
     log_prob: str = param("gaussian", "gaussian (log N(a; μ, σ), summed) or lapan (the book's "
                                       "helper, exp(log σ) taken as the variance, ratio and clip "
-                                      "per dimension: the authors' code)", option=True)
+                                      "per dimension: the authors' code)",
+                          ("gaussian", "lapan"), option=True)
     store_clipped: bool = param(False, "the rollout stores the action clipped to [−1, 1] (the "
                                        "authors' code) instead of the Gaussian sample",
                                 option=True)
     target_kl: float = param(0.0, "stop a rollout's epochs once the KL from π_old passes 1.5 "
-                                  "target_kl (0: off, all epochs; Spinning Up: 0.01)", option=True)
+                                  "target_kl (0: off, all epochs; Spinning Up: 0.01)",
+                             NON_NEGATIVE, option=True)
     max_grad_norm: float = param(0.0, "clip each gradient step's norm to this (0: off; "
-                                      "CleanRL: 0.5)", option=True)
+                                      "CleanRL: 0.5)", NON_NEGATIVE, option=True)
     final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
-                            option=True)
-    eval_every: int = param(500, "env steps between validations (paper 4.3)")
-    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
-                                   "from one fixed start; docs/errata.md)")
-    optimizer: str = param("adam", "adam, sgd or adabound")
-    device: str = param("cpu", "torch device for the networks: cpu or cuda")
+                            POSITIVE, option=True)
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "rollout_steps", "minibatch_size", "epochs",
-                                     "clip_eps", "eval_every", "eval_episodes", "final_lr"),
-                     unit_interval=("gamma", "lam"),
-                     choices={"optimizer": OPTIMIZERS, "log_prob": ("gaussian", "lapan"),
-                              "normalize_over": ("minibatch", "rollout")},
-                     learning_rates=("lr_pi", "lr_v"),
-                     non_negative=("target_kl", "max_grad_norm"))
+        check_config(self)
         if self.minibatch_size > self.rollout_steps:
             raise ValueError(f"PPOConfig.minibatch_size ({self.minibatch_size}) must not exceed "
                              f"rollout_steps ({self.rollout_steps})")
-
 
 
 # What the authors' code sets differently (train.py --preset authors): lib/model.py's
@@ -103,7 +105,7 @@ AUTHORS = {"log_std_init": 0.0, "tanh_mu": True, "log_prob": "lapan", "store_cli
 
 
 # --- 2. Networks -----------------------------------------------------------------------------
-class GaussianActor(nn.Module):
+class GaussianPolicy(nn.Module):
     """π(a|s) = N(μ(s), σ²), with log σ a learned vector that does not depend on the state.
 
     log_prob="lapan": log-probabilities by lapan_log_prob, one per action dimension.
@@ -142,7 +144,7 @@ def lapan_log_prob(mu, log_std, a):
             - torch.log(torch.sqrt(2 * math.pi * variance)))
 
 
-class VNet(nn.Module):
+class VFunction(nn.Module):
     """V(s)."""
 
     def __init__(self, obs_dim, hidden):
@@ -246,9 +248,9 @@ class PPO:
 
     def __init__(self, obs_dim, act_dim, cfg: PPOConfig):
         self.cfg = cfg
-        self.pi = GaussianActor(obs_dim, act_dim, cfg.hidden, cfg.log_std_init, cfg.tanh_mu,
+        self.pi = GaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.log_std_init, cfg.tanh_mu,
                                 cfg.log_prob).to(cfg.device)
-        self.v = VNet(obs_dim, cfg.hidden).to(cfg.device)
+        self.v = VFunction(obs_dim, cfg.hidden).to(cfg.device)
         self.pi_opt = make_optimizer(cfg.optimizer, self.pi.parameters(), cfg.lr_pi,
                                      final_lr=cfg.final_lr)
         self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
@@ -350,27 +352,33 @@ LOGGED = {"loss_pi": "mean", "loss_v": "mean", "kl": "mean", "clip_frac": "mean"
 def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
     """Train PPO on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir, resume, progress: as common.TrainingRun, which does the plumbing (validation,
+    run_dir, resume, progress: as plumbing.TrainingRun, which does the plumbing (validation,
     log, checkpoints, Ctrl-C). A checkpoint also holds the rollout collected so far, so a
     resumed run goes on with it.
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
-    agent = PPO(run.obs_dim, run.act_dim, cfg)
-    rollout = Rollout(run.obs_dim, run.act_dim, cfg.rollout_steps,
-                      run.act_dim if cfg.log_prob == "lapan" else None)
-    o = run.start(agent=agent, rollout=rollout)                           # plumbing
-    if run.resumed:
+    env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
+    agent = PPO(obs_dim, act_dim, cfg)
+    rollout = Rollout(obs_dim, act_dim, cfg.rollout_steps,
+                      act_dim if cfg.log_prob == "lapan" else None)
+    o, ep_ret = run.start(agent=agent, rollout=rollout), 0.0            # plumbing
+    if run.resumed:                                                     # plumbing
         rollout.end_episode()              # the partial episode cannot go on after a resume
-    for _ in run.steps(agent.policy, LOGGED):                             # plumbing
-        a, logp = agent.act(o)
-        # The Gaussian sample is unbounded: the env gets it clipped to [−1, 1]
-        # (to_env_action), the rollout the sample itself, whose log-probability the ratio
-        # of eq. (7) needs.
-        o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
-        # o2 is the real last observation even when the episode ended: GAE bootstraps
-        # from it at a truncation (see gae).
-        rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
-        o = o_next
-        if rollout.full():
-            run.record(agent.update(rollout, run.rng))
-    return run.finish()
+    with run:                                      # plumbing: a Ctrl-C waits for end_step
+        for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
+            a, logp = agent.act(o)
+            # The Gaussian sample is unbounded: the env gets it clipped to [−1, 1]
+            # (to_env_action), the rollout the sample itself, whose log-probability the
+            # ratio of eq. (7) needs.
+            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
+            # o2 is the real last observation even when the episode ended: GAE bootstraps
+            # from it at a truncation (see gae).
+            rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
+            o, ep_ret = o2, ep_ret + r
+            if terminated or truncated:
+                o, ep_ret = run.next_episode(ep_ret), 0.0   # plumbing: logs ep_ret, env.reset()
+            if rollout.full():
+                stats = agent.update(rollout, rng)
+                run.record(stats)                                  # plumbing: for the log
+            run.end_step(t + 1, agent.policy, LOGGED)   # plumbing: validate, log, save if due
+    return run.finish()                                                    # plumbing

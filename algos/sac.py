@@ -52,8 +52,10 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import (OPTIMIZERS, OUNoise, ReplayBuffer, TrainingRun, check_config, finite,
-                          grad_norm, make_optimizer, mlp, param, soft_update, to_env_action)
+from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
+from algos.core import (OPTIMIZERS, OUNoise, ReplayBuffer, finite, grad_norm, make_optimizer, mlp,
+                        soft_update, to_env_action)
+from algos.plumbing import TrainingRun
 
 ALGO = "sac"
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0     # keeps σ in a sane range (standard in SAC codes)
@@ -64,47 +66,46 @@ OU_THETA, OU_SIGMA = 0.15, 0.2
 # --- 1. Config -------------------------------------------------------------------------------
 @dataclass
 class SACConfig:
-    total_steps: int = param(20_000, "env steps of training (paper 4.3: 20K)")
-    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    # The paper's section 4.2 and 4.3.
+    total_steps: int = param(20_000, "env steps of training (paper 4.3: 20K)", POSITIVE)
     hidden: tuple = param((500, 400), "hidden units of policy, Q and V (paper 4.2)")
-    lr_pi: float = param(1e-4, "policy learning rate (paper 4.2: as DDPG's actor)")
-    lr_q: float = param(1e-3, "soft Q learning rate (paper 4.2)")
-    lr_v: float = param(1e-3, "state-value V learning rate (paper 4.2: as DDPG's critic)")
-    inv_alpha: float = param(150.0, "1/α, the inverse entropy weight (paper 4.2: 150)")
-    batch_size: int = param(128, "minibatch size (paper 4.2)")
-    buffer_size: int = param(10_000, "replay buffer size (paper 4.2: 10K)")
-    gamma: float = param(0.99, "discount γ (authors' earlier code)")
-    tau: float = param(1e-3, "soft update of the V target, τ (as DDPG, authors' earlier code)")
+    lr_pi: float = param(1e-4, "policy learning rate (paper 4.2: as DDPG's actor)", RATE)
+    lr_q: float = param(1e-3, "soft Q learning rate (paper 4.2)", RATE)
+    lr_v: float = param(1e-3, "state-value V learning rate (paper 4.2: as DDPG's critic)", RATE)
+    inv_alpha: float = param(150.0, "1/α, the inverse entropy weight (paper 4.2: 150)", POSITIVE)
+    batch_size: int = param(128, "minibatch size (paper 4.2)", POSITIVE)
+    buffer_size: int = param(10_000, "replay buffer size (paper 4.2: 10K)", POSITIVE)
+    eval_every: int = param(500, "env steps between validations (paper 4.3)", POSITIVE)
+    optimizer: str = param("adam", "adam, sgd or adabound", OPTIMIZERS)
+    # --- Beyond the paper: the authors' earlier code, standard values, and options -------
+    seed: int = param(0, "seed of Python, numpy, torch and the env")
+    gamma: float = param(0.99, "discount γ (authors' earlier code)", UNIT_INTERVAL)
+    tau: float = param(1e-3, "soft update of the V target, τ (as DDPG, authors' earlier code)",
+                       RATE)
     update_after: int = param(300, "env steps before the first update (as DDPG)")
     two_q: bool = param(False, "two soft Q networks, minimum in the V and π losses ([18])")
+    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
+                                   "from one fixed start; docs/errata.md)", POSITIVE)
+    device: str = param("cpu", "torch device for the networks: cpu or cuda")
     explore: str = param("sample", "acting in training: sample (a ~ π(·|s)) or ou (tanh μ(s) "
-                                   "plus OU noise, clipped: the authors' code)", option=True)
+                                   "plus OU noise, clipped: the authors' code)",
+                         ("sample", "ou"), option=True)
     actor_loss: str = param("soft", "soft (α log π(ã|s) − Q(s, ã), [18] eq. 10) or "
                                     "deterministic (−Q1(s, tanh μ(s)): the authors' code)",
-                            option=True)
+                            ("soft", "deterministic"), option=True)
     fixed_std: bool = param(False, "log σ a state-independent parameter fixed at 0, never "
                                    "trained (σ = 1: the authors' code)", option=True)
     v_target: str = param("squashed", "V's target: squashed (Q(s, ã) − α log π(ã|s), [18] "
                                       "eq. 5) or gaussian (min Q(s, ã) − α log N(ã; tanh μ, σ), "
-                                      "ã unsquashed: the authors' code)", option=True)
+                                      "ã unsquashed: the authors' code)",
+                          ("squashed", "gaussian"), option=True)
     policy_reg: float = param(0.0, "penalty on the pre-tanh μ and log σ (0: off; Haarnoja's v1 "
-                                   "code: 1e-3)", option=True)
+                                   "code: 1e-3)", NON_NEGATIVE, option=True)
     final_lr: float = param(0.1, "AdaBound's final learning rate, where its bounds close in",
-                            option=True)
-    eval_every: int = param(500, "env steps between validations (paper 4.3)")
-    eval_episodes: int = param(10, "deterministic episodes per validation (the authors ran 2 "
-                                   "from one fixed start; docs/errata.md)")
-    optimizer: str = param("adam", "adam, sgd or adabound")
-    device: str = param("cpu", "torch device for the networks: cpu or cuda")
+                            POSITIVE, option=True)
 
     def __post_init__(self):
-        check_config(self, positive=("total_steps", "inv_alpha", "batch_size", "buffer_size",
-                                     "tau", "eval_every", "eval_episodes", "final_lr"),
-                     unit_interval=("gamma", "tau"),
-                     choices={"optimizer": OPTIMIZERS, "explore": ("sample", "ou"),
-                              "actor_loss": ("soft", "deterministic"),
-                              "v_target": ("squashed", "gaussian")},
-                     learning_rates=("lr_pi", "lr_q", "lr_v"), non_negative=("policy_reg",))
+        check_config(self)
         if self.batch_size > self.buffer_size:
             raise ValueError(f"SACConfig.batch_size ({self.batch_size}) must not exceed "
                              f"buffer_size ({self.buffer_size})")
@@ -121,7 +122,7 @@ AUTHORS = {"explore": "ou", "actor_loss": "deterministic", "fixed_std": True,
 
 
 # --- 2. Networks -----------------------------------------------------------------------------
-class SquashedGaussianActor(nn.Module):
+class SquashedGaussianPolicy(nn.Module):
     """π(a|s): a = tanh(u), u ~ N(μ(s), σ(s)²). Returns a ∈ (−1, 1)^act_dim and log π(a|s).
 
     fixed_std: log σ is a vector of zeros that no loss trains (σ = 1 in every state), as in
@@ -159,7 +160,7 @@ def squashed_log_prob(u, mu, std):
     return log_normal - log_det
 
 
-class QNet(nn.Module):
+class QFunction(nn.Module):
     """Soft Q(s, a)."""
 
     def __init__(self, obs_dim, act_dim, hidden):
@@ -170,7 +171,7 @@ class QNet(nn.Module):
         return self.q(torch.cat([o, a], dim=-1)).squeeze(-1)
 
 
-class VNet(nn.Module):
+class VFunction(nn.Module):
     """State value V(s)."""
 
     def __init__(self, obs_dim, hidden):
@@ -243,11 +244,11 @@ class SAC:
     def __init__(self, obs_dim, act_dim, cfg: SACConfig):
         self.cfg = cfg
         d = cfg.device
-        self.pi = SquashedGaussianActor(obs_dim, act_dim, cfg.hidden, cfg.fixed_std).to(d)
-        self.qs = nn.ModuleList([QNet(obs_dim, act_dim, cfg.hidden).to(d)
+        self.pi = SquashedGaussianPolicy(obs_dim, act_dim, cfg.hidden, cfg.fixed_std).to(d)
+        self.qs = nn.ModuleList([QFunction(obs_dim, act_dim, cfg.hidden).to(d)
                                  for _ in range(2 if cfg.two_q else 1)])
-        self.v = VNet(obs_dim, cfg.hidden).to(d)
-        self.v_targ = VNet(obs_dim, cfg.hidden).to(d)
+        self.v = VFunction(obs_dim, cfg.hidden).to(d)
+        self.v_targ = VFunction(obs_dim, cfg.hidden).to(d)
         self.v_targ.load_state_dict(self.v.state_dict())
         for p in self.v_targ.parameters():
             p.requires_grad_(False)            # V' moves only by soft_update
@@ -346,25 +347,30 @@ LOGGED = {"loss_q": "mean", "loss_v": "mean", "loss_pi": "mean", "entropy": "mea
 def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
     """Train SAC on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir, resume, progress: as common.TrainingRun, which does the plumbing (validation,
+    run_dir, resume, progress: as plumbing.TrainingRun, which does the plumbing (validation,
     log, checkpoints, Ctrl-C). Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
-    agent = SAC(run.obs_dim, run.act_dim, cfg)
-    buf = ReplayBuffer(run.obs_dim, run.act_dim, cfg.buffer_size, cfg.device)
+    env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
+    agent = SAC(obs_dim, act_dim, cfg)
+    buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
     # explore="ou": as DDPG, the OU state starts afresh at every episode (not checkpointed).
-    noise = OUNoise(run.act_dim, 0.0, OU_THETA, OU_SIGMA, 1.0, run.rng) \
-        if cfg.explore == "ou" else None
-    o = run.start(agent=agent, buffer=buf)                                # plumbing
-    for _ in run.steps(agent.policy, LOGGED):                             # plumbing
-        a = agent.act(o) if noise is None else agent.act(o, noise=noise())
-        o2, r, terminated, truncated, o_next = run.env_step(to_env_action(a, run.action_space))
-        # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
-        # episode was cut short, not ended: V'(s') still counts in the backup.
-        buf.store(o, a, r, o2, terminated)
-        o = o_next
-        if noise is not None and (terminated or truncated):
-            noise.reset()
-        if buf.n >= cfg.update_after:
-            run.record(agent.update(buf.sample(cfg.batch_size, run.rng)))
-    return run.finish()
+    noise = OUNoise(act_dim, 0.0, OU_THETA, OU_SIGMA, 1.0, rng) if cfg.explore == "ou" else None
+    o, ep_ret = run.start(agent=agent, buffer=buf), 0.0                 # plumbing
+    with run:                                      # plumbing: a Ctrl-C waits for end_step
+        for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
+            a = agent.act(o) if noise is None else agent.act(o, noise=noise())
+            o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
+            # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
+            # episode was cut short, not ended: V'(s') still counts in the backup.
+            buf.store(o, a, r, o2, terminated)
+            o, ep_ret = o2, ep_ret + r
+            if terminated or truncated:
+                o, ep_ret = run.next_episode(ep_ret), 0.0   # plumbing: logs ep_ret, env.reset()
+                if noise is not None:
+                    noise.reset()
+            if buf.n >= cfg.update_after:
+                stats = agent.update(buf.sample(cfg.batch_size, rng))
+                run.record(stats)                                  # plumbing: for the log
+            run.end_step(t + 1, agent.policy, LOGGED)   # plumbing: validate, log, save if due
+    return run.finish()                                                    # plumbing

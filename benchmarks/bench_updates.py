@@ -21,7 +21,7 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.common import ReplayBuffer, mlp, soft_update
+from algos.core import ReplayBuffer, mlp, soft_update
 from algos.ddpg import DDPG, DDPGConfig
 from algos.ppo import PPO, PPOConfig, Rollout
 from algos.sac import SAC, SACConfig, squashed_log_prob

@@ -3,7 +3,7 @@
 What a user would pick instead of algos/. Each run uses the paper's sizes and budgets
 where SB3 can express them, read from this repository's configs (algos/*.py), and is
 validated exactly as ours are: every eval_every env steps, eval_episodes deterministic
-episodes on the episode seeds VALIDATION_SEED + k (algos/common.validate). Each run
+episodes on the episode seeds VALIDATION_SEED + k (algos/core.validate). Each run
 writes RUN/progress.csv (step, eval_return, eval_length, time), which plots.py and the
 summary below read as they read ours.
 
@@ -37,7 +37,8 @@ import numpy as np
 import envs  # noqa: F401  (registers the env ids)
 import evaluate
 import plots
-from algos.common import VALIDATION_SEED, validate
+from algos.core import validate
+from algos.plumbing import VALIDATION_SEED
 from algos.ddpg import DDPGConfig
 from algos.ppo import PPOConfig
 from algos.sac import SACConfig

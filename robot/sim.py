@@ -1,6 +1,7 @@
 """Laelaps II in PyBullet: one object owns one physics client and one robot.
 
-Each physics tick (robot.tick or robot.run):
+Each physics tick (robot.tick; robot.run_by_ticks runs them in a row, robot.run is the same
+loop at PyBullet's floor, fenced at the end of this file and held to it bit for bit):
     motor angles θ and speeds ω   <- joint states, through the parallelogram map
     motor torques τ_m              <- PID on (θ_target − θ), saturated, speed-limited
     joint torques τ_j              <- τ_m through the parallelogram (virtual work)
@@ -60,13 +61,6 @@ J_PARALLELOGRAM = parallelogram_matrix()
 # Spring rows of the joint vector: F = −k s − c ṡ on each spring joint, 0 elsewhere.
 SPRING_K_ROWS = np.tile([0.0, 0.0, P.SPRING_K], 4)
 SPRING_C_ROWS = np.tile([0.0, 0.0, P.SPRING_DAMPING], 4)
-# Laelaps.run's speed limits, per motor, as plain floats: ω_max, the taper's width, and
-# w_free, below which the headroom (ω_max − |ω|) / taper is exactly 1 in floats, so the cap
-# is ±τ_max. It is one ulp under ω_max − taper: |ω| < w_free means ω_max − |ω| > taper
-# before rounding, and so at least taper after it.
-W_MAX = MAX_SPEED.tolist()
-W_TAPER = [SPEED_TAPER * w for w in W_MAX]
-W_FREE = [float(np.nextafter(w - w_t, 0.0)) for w, w_t in zip(W_MAX, W_TAPER)]
 # Physics step and solver iterations. The authors' Gazebo world steps at 1 ms
 # (params.PHYSICS_DT). 2.5 ms with 20 solver iterations keeps trotting speed, body height
 # and the roll/pitch spread within 5 % of the 1 ms step with PyBullet's default 50
@@ -231,96 +225,20 @@ class Laelaps:
         p.setJointMotorControlArray(self.body, self.joints, p.TORQUE_CONTROL,
                                     forces=forces.tolist(), physicsClientId=self.client)
 
-    def run(self, motor_targets, every=0, until=None):
-        """One tick per row of motor_targets, shape (n_ticks, 8): tick() at PyBullet's floor.
-
-        With `until`, until() is called after every `every` ticks and after the last; the
-        run stops at the first call that returns True (t and motor_torques are current then,
-        the PID's integral is written back at the end). Returns the number of ticks run.
-
-        The arithmetic of control() followed by stepSimulation, step for step in the same
-        order, in plain Python floats on the lists PyBullet returns: on arrays of 8 and 12
-        numbers, numpy's cost per call, not the arithmetic, is most of control()'s time
-        (docs/performance.md). control() stays the readable reference; tests/test_sim.py
-        holds this loop to it bit for bit. Each motor m below is one entry of
-        MotorPID.torque and limit_torque; the forces sent are Jᵀ τ − k s − c ṡ.
-        """
-        if until is not None and not every >= 1:
-            raise ValueError(f"every must be a positive number of ticks, got {every!r}")
-        rows = np.clip(motor_targets, -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT)
-        if len(rows) == 0:
-            return 0
-        pid, c, body, joints = self.pid, self.client, self.body, self.joints
-        kp, ki, kd, dt, i_max = pid.kp, pid.ki, pid.kd, pid.dt, pid.integral_limit
-        integral = pid.integral.tolist()
-        w_max, w_taper, w_free = W_MAX, W_TAPER, W_FREE
-        tau_max, k, damping = P.MAX_TORQUE, P.SPRING_K, P.SPRING_DAMPING
-        tau = self._tau = [0.0] * 8                     # motor_torques reads it, until() too
-        get_states, set_torques, step = p.getJointStates, p.setJointMotorControlArray, \
-            p.stepSimulation
-        torque_control, tick_dt, t_sim = p.TORQUE_CONTROL, self.physics_dt, self.t
-        rows, n, stopped = rows.tolist(), 0, False
-        every = every if until is not None else len(rows)
-        while n < len(rows) and not stopped:
-            for row in rows[n:n + every]:                 # the ticks up to the next until()
-                # Joint j = 3 leg + (0 hip, 1 knee, 2 spring): position q_j, rate dq_j.
-                ((q0, dq0, _, _), (q1, dq1, _, _), (q2, dq2, _, _),
-                 (q3, dq3, _, _), (q4, dq4, _, _), (q5, dq5, _, _),
-                 (q6, dq6, _, _), (q7, dq7, _, _), (q8, dq8, _, _),
-                 (q9, dq9, _, _), (q10, dq10, _, _), (q11, dq11, _, _)) = \
-                    get_states(body, joints, physicsClientId=c)
-                # Parallelogram: θ_hip = q_hip, θ_knee = q_hip + q_knee, and so the rates.
-                thetas = (q0, q0 + q1, q3, q3 + q4, q6, q6 + q7, q9, q9 + q10)
-                omegas = (dq0, dq0 + dq1, dq3, dq3 + dq4, dq6, dq6 + dq7, dq9, dq9 + dq10)
-                for m in range(8):
-                    omega = omegas[m]
-                    # PID: e, the clamped integral, P e + I ∫e − D ω.
-                    e = row[m] - thetas[m]
-                    i_e = integral[m] + e * dt
-                    if i_e < -i_max:
-                        i_e = -i_max
-                    elif i_e > i_max:
-                        i_e = i_max
-                    integral[m] = i_e
-                    t = kp * e + ki * i_e - kd * omega
-                    # Saturation, and the taper of torque in the direction of motion.
-                    free = w_free[m]
-                    if -free < omega < free:
-                        tau[m] = tau_max if t > tau_max else (-tau_max if t < -tau_max else t)
-                        continue
-                    speed = omega if omega >= 0.0 else -omega    # abs(), without the call
-                    headroom = (w_max[m] - speed) / w_taper[m]
-                    headroom = 0.0 if 0.0 > headroom else headroom
-                    headroom = 1.0 if 1.0 < headroom else headroom
-                    capped = tau_max * headroom
-                    upper = capped if omega > 0.0 else tau_max
-                    lower = -capped if omega < 0.0 else -tau_max
-                    t = lower if lower > t else t
-                    tau[m] = upper if upper < t else t
-                # τ_joints = Jᵀ τ_motors on hip and knee, the spring F = −k s − c ṡ.
-                forces = [tau[0] + tau[1], tau[1], -k * q2 - damping * dq2,
-                          tau[2] + tau[3], tau[3], -k * q5 - damping * dq5,
-                          tau[4] + tau[5], tau[5], -k * q8 - damping * dq8,
-                          tau[6] + tau[7], tau[7], -k * q11 - damping * dq11]
-                set_torques(body, joints, torque_control, forces=forces, physicsClientId=c)
-                step(physicsClientId=c)
-                t_sim += tick_dt
-            n = min(n + every, len(rows))
-            if until is not None:
-                self.t = t_sim                              # what until() may look at
-                stopped = until()
-        pid.integral[:] = integral
-        self.motor_targets = np.array(rows[n - 1])
-        self.t = t_sim
-        return n
-
     def run_by_ticks(self, motor_targets, every=0, until=None):
-        """Laelaps.run's readable twin: one tick() (the numpy control()) per row."""
+        """The control loop as it reads: one tick() (the numpy control()) per row of
+        motor_targets, shape (n_ticks, 8). With `until`, until() is called after every
+        `every` ticks and after the last; the loop stops at the first call that returns
+        True. Returns the number of ticks run. run() does the same, faster."""
         for n, row in enumerate(motor_targets, 1):
             self.tick(row)
             if until is not None and (n % every == 0 or n == len(motor_targets)) and until():
                 return n
         return len(motor_targets)
+
+    def run(self, motor_targets, every=0, until=None):
+        """What run_by_ticks does, at PyBullet's floor: the fast loop at the end of this file."""
+        return run_fast(self, motor_targets, every, until)
 
     def set_toe_targets(self, toe_x, toe_y):
         """Aim every leg's toe at (toe_x, toe_y) in its hip frame, through the IK."""
@@ -381,3 +299,99 @@ class Laelaps:
         touching = {pt[3] for pt in p.getContactPoints(bodyA=self.body, physicsClientId=self.client,
                                                        **kwargs)}
         return np.array([foot in touching for foot in self.feet])
+
+
+# === The fast loop ==============================================================================
+# Laelaps.run_by_ticks, the readable loop above, in plain floats; everything from here to the
+# end of the file is this one loop and its constants.
+# Laelaps.run's speed limits, per motor, as plain floats: ω_max, the taper's width, and
+# w_free, below which the headroom (ω_max − |ω|) / taper is exactly 1 in floats, so the cap
+# is ±τ_max. It is one ulp under ω_max − taper: |ω| < w_free means ω_max − |ω| > taper
+# before rounding, and so at least taper after it.
+W_MAX = MAX_SPEED.tolist()
+W_TAPER = [SPEED_TAPER * w for w in W_MAX]
+W_FREE = [float(np.nextafter(w - w_t, 0.0)) for w, w_t in zip(W_MAX, W_TAPER)]
+
+
+def run_fast(robot, motor_targets, every=0, until=None):
+    """Laelaps.run: one tick per row of motor_targets, shape (n_ticks, 8), at PyBullet's floor.
+
+    With `until`, until() is called after every `every` ticks and after the last; the
+    run stops at the first call that returns True (t and motor_torques are current then,
+    the PID's integral is written back at the end). Returns the number of ticks run.
+
+    The arithmetic of control() followed by stepSimulation, step for step in the same
+    order, in plain Python floats on the lists PyBullet returns: on arrays of 8 and 12
+    numbers, numpy's cost per call, not the arithmetic, is most of control()'s time
+    (docs/performance.md). control() stays the readable reference; tests/test_sim.py
+    holds this loop to it bit for bit. Each motor m below is one entry of
+    MotorPID.torque and limit_torque; the forces sent are Jᵀ τ − k s − c ṡ.
+    """
+    if until is not None and not every >= 1:
+        raise ValueError(f"every must be a positive number of ticks, got {every!r}")
+    rows = np.clip(motor_targets, -P.MOTOR_ANGLE_LIMIT, P.MOTOR_ANGLE_LIMIT)
+    if len(rows) == 0:
+        return 0
+    pid, c, body, joints = robot.pid, robot.client, robot.body, robot.joints
+    kp, ki, kd, dt, i_max = pid.kp, pid.ki, pid.kd, pid.dt, pid.integral_limit
+    integral = pid.integral.tolist()
+    w_max, w_taper, w_free = W_MAX, W_TAPER, W_FREE
+    tau_max, k, damping = P.MAX_TORQUE, P.SPRING_K, P.SPRING_DAMPING
+    tau = robot._tau = [0.0] * 8                     # motor_torques reads it, until() too
+    get_states, set_torques, step = p.getJointStates, p.setJointMotorControlArray, \
+        p.stepSimulation
+    torque_control, tick_dt, t_sim = p.TORQUE_CONTROL, robot.physics_dt, robot.t
+    rows, n, stopped = rows.tolist(), 0, False
+    every = every if until is not None else len(rows)
+    while n < len(rows) and not stopped:
+        for row in rows[n:n + every]:                 # the ticks up to the next until()
+            # Joint j = 3 leg + (0 hip, 1 knee, 2 spring): position q_j, rate dq_j.
+            ((q0, dq0, _, _), (q1, dq1, _, _), (q2, dq2, _, _),
+             (q3, dq3, _, _), (q4, dq4, _, _), (q5, dq5, _, _),
+             (q6, dq6, _, _), (q7, dq7, _, _), (q8, dq8, _, _),
+             (q9, dq9, _, _), (q10, dq10, _, _), (q11, dq11, _, _)) = \
+                get_states(body, joints, physicsClientId=c)
+            # Parallelogram: θ_hip = q_hip, θ_knee = q_hip + q_knee, and so the rates.
+            thetas = (q0, q0 + q1, q3, q3 + q4, q6, q6 + q7, q9, q9 + q10)
+            omegas = (dq0, dq0 + dq1, dq3, dq3 + dq4, dq6, dq6 + dq7, dq9, dq9 + dq10)
+            for m in range(8):
+                omega = omegas[m]
+                # PID: e, the clamped integral, P e + I ∫e − D ω.
+                e = row[m] - thetas[m]
+                i_e = integral[m] + e * dt
+                if i_e < -i_max:
+                    i_e = -i_max
+                elif i_e > i_max:
+                    i_e = i_max
+                integral[m] = i_e
+                t = kp * e + ki * i_e - kd * omega
+                # Saturation, and the taper of torque in the direction of motion.
+                free = w_free[m]
+                if -free < omega < free:
+                    tau[m] = tau_max if t > tau_max else (-tau_max if t < -tau_max else t)
+                    continue
+                speed = omega if omega >= 0.0 else -omega    # abs(), without the call
+                headroom = (w_max[m] - speed) / w_taper[m]
+                headroom = 0.0 if 0.0 > headroom else headroom
+                headroom = 1.0 if 1.0 < headroom else headroom
+                capped = tau_max * headroom
+                upper = capped if omega > 0.0 else tau_max
+                lower = -capped if omega < 0.0 else -tau_max
+                t = lower if lower > t else t
+                tau[m] = upper if upper < t else t
+            # τ_joints = Jᵀ τ_motors on hip and knee, the spring F = −k s − c ṡ.
+            forces = [tau[0] + tau[1], tau[1], -k * q2 - damping * dq2,
+                      tau[2] + tau[3], tau[3], -k * q5 - damping * dq5,
+                      tau[4] + tau[5], tau[5], -k * q8 - damping * dq8,
+                      tau[6] + tau[7], tau[7], -k * q11 - damping * dq11]
+            set_torques(body, joints, torque_control, forces=forces, physicsClientId=c)
+            step(physicsClientId=c)
+            t_sim += tick_dt
+        n = min(n + every, len(rows))
+        if until is not None:
+            robot.t = t_sim                              # what until() may look at
+            stopped = until()
+    pid.integral[:] = integral
+    robot.motor_targets = np.array(rows[n - 1])
+    robot.t = t_sim
+    return n

@@ -8,13 +8,16 @@ came back; a Ctrl-C of the driver leaves every run resumable.
 import json
 import os
 import signal
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 import torch
 
-from algos.common import CHECKPOINT, KILL_AT_SAVE, PROGRESS, WALL_CLOCK, read_progress_csv
+from algos.plumbing import CHECKPOINT, KILL_AT_SAVE, PROGRESS, WALL_CLOCK, read_progress_csv
 from run_folder import CONFIG, check_unlocked
+from tests.forked import ROOT
 from tests.test_run_folder import LONG_PENDULUM, TINY_SAC, start_training, train, wait_for
 
 TWO_SEEDS = [*TINY_SAC, "--env", "Pendulum-v1", "--seeds", 0, 1, "--steps", 40]
@@ -92,3 +95,13 @@ def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tm
         assert again.returncode == 0, again.stderr[-3000:]
         steps = [r["step"] for r in rows(run)]
         assert steps == sorted(set(steps)) and steps[-1] == step + 50
+
+
+def test_a_ray_task_loads_the_runner_and_no_command_line():
+    # cluster.py trains through runner.py, as train.py does: no import circle, and a Ray
+    # worker never loads train.py or evaluate.py (their argument parsers, git, figures).
+    code = ("import sys, numerics; numerics.configure(); import cluster, runner; "
+            "print(sorted(m for m in ('train', 'evaluate') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         check=True).stdout
+    assert out.strip() == "[]"

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from algos import ddpg
-from algos.common import WALL_CLOCK
+from algos.plumbing import WALL_CLOCK
 from algos.ddpg import DDPG, DDPGConfig, OUNoise, loss_pi, loss_q, train
 from tests.toy_env import PointToOrigin, after_one_update
 
@@ -18,7 +18,7 @@ class LinearQ(torch.nn.Module):
         return o.sum(-1) + 2 * a.sum(-1)
 
 
-class HalfActor(torch.nn.Module):
+class HalfPolicy(torch.nn.Module):
     """μ(s) = s / 2."""
 
     def forward(self, o):
@@ -34,13 +34,13 @@ def batch():
 def test_critic_loss_is_the_td_error_squared_by_hand():
     # y = r + γ (1 − d) Q'(s', μ'(s')): sample 1: 1 + 0.9 (2 + 2·1) = 4.6; sample 2: 0 (done)
     # Q(s, a): 1 + 1 = 2 and 2 − 2 = 0  →  L = ((2 − 4.6)² + (0 − 0)²) / 2 = 3.38
-    l, _ = loss_q(HalfActor(), LinearQ(), LinearQ(), batch(), gamma=0.9)
+    l, _ = loss_q(HalfPolicy(), LinearQ(), LinearQ(), batch(), gamma=0.9)
     assert l.item() == pytest.approx(3.38)
 
 
 def test_actor_loss_is_minus_the_mean_q_of_the_actor_s_action():
     # −mean(Q(s, μ(s))) = −mean(1 + 2·0.5, 2 + 2·1) = −3
-    assert loss_pi(HalfActor(), LinearQ(), batch())[0].item() == pytest.approx(-3.0)
+    assert loss_pi(HalfPolicy(), LinearQ(), batch())[0].item() == pytest.approx(-3.0)
 
 
 def test_ou_noise_reverts_to_its_mean():
@@ -88,13 +88,13 @@ def test_every_training_episode_starts_its_ou_noise_at_mu(monkeypatch):
 def test_one_update_trains_the_networks_and_moves_the_targets_by_tau_only():
     cfg = DDPGConfig(hidden=(8, 8), tau=0.1)
     agent = DDPG(1, 1, cfg)
-    targ_before = [p.clone() for p in agent.critic_targ.parameters()]
-    critic_before = [p.clone() for p in agent.critic.parameters()]
+    targ_before = [p.clone() for p in agent.q_targ.parameters()]
+    q_before = [p.clone() for p in agent.q.parameters()]
     agent.update(batch())
-    for t0, t1, c1 in zip(targ_before, agent.critic_targ.parameters(), agent.critic.parameters()):
+    for t0, t1, c1 in zip(targ_before, agent.q_targ.parameters(), agent.q.parameters()):
         assert t1.grad is None                               # no gradient reaches a target
         torch.testing.assert_close(t1, 0.9 * t0 + 0.1 * c1)
-    assert any(not torch.equal(c0, c1) for c0, c1 in zip(critic_before, agent.critic.parameters()))
+    assert any(not torch.equal(c0, c1) for c0, c1 in zip(q_before, agent.q.parameters()))
 
 
 # The final return of seeds 0-4 under five kernel settings (docs/performance.md,
@@ -122,16 +122,16 @@ def test_resume_continues_from_the_checkpoint_and_appends(tmp_path):
 
 def test_lillicraps_options_weight_decay_and_final_layer_init():
     agent = DDPG(4, 2, DDPGConfig(hidden=(16, 16), init_final=3e-3))
-    for net in (agent.actor.mu, agent.critic.q):
+    for net in (agent.pi.mu, agent.q.q):
         last = [m for m in net if isinstance(m, torch.nn.Linear)][-1]
         assert last.weight.abs().max() <= 3e-3 and last.bias.abs().max() <= 3e-3
 
-    def critic(weight_decay):
+    def q_after_one_update(weight_decay):
         return after_one_update(lambda: DDPG(4, 2, DDPGConfig(hidden=(16, 16),
-                                                              weight_decay=weight_decay)), "critic")
+                                                              weight_decay=weight_decay)), "q")
 
-    plain, stats = critic(0.0)
-    assert not torch.equal(plain, critic(1e-2)[0])
+    plain, stats = q_after_one_update(0.0)
+    assert not torch.equal(plain, q_after_one_update(1e-2)[0])
     assert 0 <= stats["saturation"] <= 1 and stats["q_max"] >= stats["q_mean"]
 
 
@@ -142,7 +142,7 @@ def test_adabound_closes_in_on_the_final_lr_of_the_config():
 
 # --- The authors' DDPG (AUTHORS: mastns/Laelaps2_DDPG) ------------------------------------------
 def test_authors_critic_joins_the_action_after_its_first_layer():
-    critic = ddpg.Critic(3, 2, (5, 4), action_layer="hidden")
+    critic = ddpg.QFunction(3, 2, (5, 4), action_layer="hidden")
     first, second = [m for m in critic.modules() if isinstance(m, torch.nn.Linear)][:2]
     assert first.in_features == 3 and second.in_features == 5 + 2
     o, a = torch.randn(6, 3), torch.randn(6, 2)
@@ -150,7 +150,7 @@ def test_authors_critic_joins_the_action_after_its_first_layer():
     by_hand = critic.q(torch.cat([h, a], dim=-1)).squeeze(-1)
     torch.testing.assert_close(critic(o, a), by_hand)
     # The paper's layout takes both at the input, and old checkpoints' keys are kept.
-    assert set(ddpg.Critic(3, 2, (5, 4)).state_dict()) == {f"q.{i}.{w}" for i in (0, 2, 4)
+    assert set(ddpg.QFunction(3, 2, (5, 4)).state_dict()) == {f"q.{i}.{w}" for i in (0, 2, 4)
                                                           for w in ("weight", "bias")}
 
 

@@ -64,7 +64,8 @@ def test_fig5a_baseline_lines_are_what_the_baselines_score_on_the_validation_epi
     # The two horizontal lines of Fig. 5a: every run validates on these 10 episodes, so a
     # curve under the neutral line has not learnt to use what it observes.
     import gymnasium as gym
-    from algos.common import VALIDATION_SEED, validate
+    from algos.core import validate
+    from algos.plumbing import VALIDATION_SEED
     from algos.sac import SACConfig
     from envs.baselines import neutral, yaw_feedback
     env = gym.make("Laelaps-Ramp10-v0")

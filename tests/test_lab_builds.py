@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import envs
-from algos.common import episode
+from algos.core import episode
 from envs.terrain import BLOCK_LENGTH, SCENARIOS
 from plots import read_progress
 

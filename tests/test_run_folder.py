@@ -11,6 +11,7 @@ second process, a signal, a full disk or a diverging training.
 import json
 import os
 import resource
+import shutil
 import signal
 import subprocess
 import sys
@@ -20,8 +21,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from algos.common import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS, read_progress_csv,
-                          umask)
+from algos.plumbing import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS,
+                            read_progress_csv, umask)
 from run_folder import UsageError, check_unlocked, make_folders
 from tests import forked
 
@@ -335,3 +336,22 @@ def test_two_outputs_of_one_command_naming_one_file_are_refused(finished, tmp_pa
     assert result.returncode == 2 and "two outputs of this command name the same file" \
         in result.stderr
     assert not same.exists()
+
+
+OLD_DDPG_RUN = ROOT / "tests" / "data" / "ddpg-before-rename"   # 40 steps of Pendulum-v1
+
+
+def test_a_run_folder_from_before_the_networks_were_renamed_still_resumes(tmp_path):
+    # Its checkpoint names DDPG's networks actor, critic, actor_targ and critic_targ, as the
+    # code did before the three algorithms shared one vocabulary (pi, q, pi_targ, q_targ):
+    # DDPG.RENAMED maps them, and the next checkpoint is written with the new names.
+    old = torch.load(OLD_DDPG_RUN / CHECKPOINT, weights_only=True)
+    assert {"actor", "critic", "actor_targ", "critic_targ"} <= set(old["agent"])
+    run_dir = tmp_path / "ddpg-before-rename"
+    shutil.copytree(OLD_DDPG_RUN, run_dir)
+    result = train("--resume", str(run_dir), "--steps", "60")
+    assert result.returncode == 0, result.stderr
+    assert [int(row["step"]) for row in read_progress_csv(run_dir / PROGRESS)[1]] == [20, 40, 60]
+    new = torch.load(run_dir / CHECKPOINT, weights_only=True)
+    assert new["step"] == 60 and set(new["agent"]) == {"pi", "q", "pi_targ", "q_targ", "pi_opt",
+                                                       "q_opt"}

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from algos.common import WALL_CLOCK, config_from_dict
+from algos.config import config_from_dict
+from algos.plumbing import WALL_CLOCK
 from algos.sac import (AUTHORS, SAC, SACConfig, gaussian_sample, loss_pi, loss_pi_deterministic,
                        loss_q, loss_v, policy_regularization, squashed_log_prob, train)
 from tests.toy_env import PointToOrigin, after_one_update, random_batch

@@ -12,7 +12,7 @@ import torch
 
 import numerics
 from algos import ddpg, ppo, sac
-from algos.common import KILL_AT_SAVE
+from algos.plumbing import KILL_AT_SAVE
 from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
 

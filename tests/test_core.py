@@ -1,6 +1,11 @@
-"""The shared pieces: networks, soft update, replay buffer, AdaBound, checkpoints, configs."""
+"""The shared pieces of algos/: core (networks, soft update, replay buffer, AdaBound), config
+(checks) and plumbing (checkpoints, signals, the training run)."""
+import ast
 import dataclasses
+import importlib
+import inspect
 import os
+import re
 import signal
 
 import gymnasium as gym
@@ -8,9 +13,10 @@ import numpy as np
 import pytest
 import torch
 
-from algos.common import (AdaBound, DeferredInterrupt, ReplayBuffer, TrainingRun, config_from_dict,
-                          grad_norm, load_checkpoint, make_optimizer, mlp, save_checkpoint,
-                          seed_everything, soft_update, to_env_action)
+from algos.config import RATE, check_config, config_from_dict, param
+from algos.core import (AdaBound, ReplayBuffer, grad_norm, make_optimizer, mlp, seed_everything,
+                        soft_update, to_env_action)
+from algos.plumbing import DeferredInterrupt, TrainingRun, load_checkpoint, save_checkpoint
 from algos import ddpg, sac
 from algos.ddpg import DDPGConfig
 from algos.ppo import PPOConfig
@@ -158,8 +164,15 @@ def test_every_run_validates_on_the_same_episodes_whatever_its_seed():
         run = TrainingRun("sac", PointToOrigin, SACConfig(seed=seed, total_steps=40,
                                                           eval_every=40, eval_episodes=2))
         run.start()
-        for _ in run.steps(lambda o: np.zeros(2), logged={}):
-            run.env_step(np.array([0.5, -0.5], np.float32))
+        ep_ret = 0.0
+        with run:
+            for t in range(40):
+                _, r, terminated, truncated, _ = run.env.step(np.array([0.5, -0.5], np.float32))
+                ep_ret += r
+                if terminated or truncated:
+                    run.next_episode(ep_ret)
+                    ep_ret = 0.0
+                run.end_step(t + 1, lambda o: np.zeros(2), logged={})
         rows = run.finish()
         return rows[0]["eval_return"], rows[0]["train_return"]
 
@@ -212,3 +225,33 @@ def test_a_time_limit_is_stored_as_not_terminated(monkeypatch, module, config):
         "short, not ended: its target must still count γ·(value of s'). Store `terminated`, "
         "never `terminated or truncated`, or the critic learns that the world ends at "
         "every time limit")
+
+
+@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
+def test_every_line_of_train_that_touches_the_run_is_marked_plumbing(algo):
+    # The loop a student reads is the algorithm; the run's machinery (validation, log,
+    # checkpoints, signals, resume) must show itself on the lines that use it.
+    source = inspect.getsource(importlib.import_module(f"algos.{algo}").train)
+    after_docstring = ast.parse(source).body[0].body[1].lineno
+    body = source.splitlines()[after_docstring - 1:]
+    unmarked = [line.strip() for line in body
+                if re.search(r"\brun\b", line.split("#")[0]) and "# plumbing" not in line]
+    assert not unmarked, f"algos/{algo}.py train(): lines that use the run unmarked: {unmarked}"
+
+
+def test_a_field_declares_its_range_and_check_config_holds_it_there():
+    @dataclasses.dataclass
+    class Toy:
+        seed: int = param(0, "seed")
+        lr: float = param(1e-3, "a learning rate", RATE)
+        mode: str = param("a", "a or b", ("a", "b"))
+        device: str = param("cpu", "torch device")
+
+    check_config(Toy())
+    for name, value, message in [("lr", 0.0, "Toy.lr must be positive, got 0.0"),
+                                 ("lr", 2.0, "Toy.lr must lie in (0, 1], got 2.0"),
+                                 ("mode", "c", "Toy.mode must be one of ['a', 'b'], got 'c'")]:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            check_config(Toy(**{name: value}))
+    with pytest.raises(ValueError, match="param check must be one of"):
+        param(1, "a typo of a check is caught where the field is declared", "postive")

@@ -1,0 +1,447 @@
+"""The machinery of a training run, which a student may skip: reading a run's files back as
+untrusted data, the kill-safe progress log, Ctrl-C and SIGTERM, atomic checkpoints, the RNG
+states, and TrainingRun, which puts them together so that each train() is its algorithm's
+loop with the lines that touch this machinery marked `# plumbing`.
+"""
+import csv
+import io
+import math
+import os
+import random
+import signal
+import stat
+import sys
+import tempfile
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+import torch.nn as nn
+
+from algos.core import seed_everything, to_env_action, validate
+
+
+# --- Reading a run's files back: untrusted data ------------------------------------------------
+MiB = 2 ** 20
+KINDS = {stat.S_IFIFO: "a FIFO", stat.S_IFCHR: "a device", stat.S_IFBLK: "a device",
+         stat.S_IFDIR: "a folder", stat.S_IFSOCK: "a socket"}
+
+
+def read_data(path, limit):
+    """The bytes of a file that a run folder or a policy file holds, read as untrusted data:
+    a regular file (a link to one is followed) of at most `limit` bytes. Trap: a FIFO would
+    block its reader for ever and a device like /dev/zero never ends, so the kind and the
+    size are checked on the opened file, before anything is read. ValueError naming what
+    the path holds instead; OSError if it cannot be opened."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)      # a FIFO opens at once, unread
+    with os.fdopen(fd, "rb") as f:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            kind = KINDS.get(stat.S_IFMT(info.st_mode), "not a file")
+            raise ValueError(f"{path} is {kind}, not a regular file")
+        if info.st_size > limit:
+            raise ValueError(f"{path} holds {info.st_size:,} bytes, more than such a file "
+                             f"can ({limit:,})")
+        data = f.read(limit + 1)
+    if len(data) > limit:                               # it grew while being read
+        raise ValueError(f"{path} holds more than {limit:,} bytes")
+    return data
+
+
+def umask():
+    """The process's umask (os.umask sets it; this gives it back at once)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+# --- Logging -----------------------------------------------------------------------------------
+PROGRESS = "progress.csv"
+PROGRESS_LIMIT = 64 * MiB       # 300 bytes a row: 200,000 validations
+
+
+def read_progress_csv(path):
+    """(header, rows as dicts of floats) of a progress.csv; ValueError naming a broken line.
+
+    An unfinished last line (no newline: a process stopped while writing it) is left
+    out. Anything else that this module cannot have written is refused: a line with the
+    wrong number of fields, a value that is not a number, steps that do not increase.
+    """
+    text = read_data(path, PROGRESS_LIMIT).decode()
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]          # drop the unfinished line
+    lines = list(csv.reader(text.splitlines()))
+    if not lines:
+        return [], []
+    header, rows, last_step = lines[0], [], -math.inf
+    if not header or header[0] != "step":
+        raise ValueError(f"{path}: line 1 is not a progress.csv header: {','.join(header)[:80]!r}")
+    for number, values in enumerate(lines[1:], start=2):
+        try:
+            if len(values) != len(header):
+                raise ValueError(f"{len(values)} fields, the header has {len(header)}")
+            row = {k: float(v) for k, v in zip(header, values)}
+            if not row["step"] > last_step:
+                raise ValueError(f"step {row['step']:g} does not follow step {last_step:g}")
+        except ValueError as err:
+            raise ValueError(f"{path}: line {number} is broken ({err})") from None
+        rows.append(row)
+        last_step = row["step"]
+    return header, rows
+
+
+class ProgressLog:
+    """Appends one row per validation to run_dir/progress.csv (kept across resumes)."""
+
+    def __init__(self, run_dir):
+        self.path = Path(run_dir) / PROGRESS if run_dir is not None else None
+        self.rows = []
+
+    def resume_at(self, step):
+        """Cut progress.csv back to the rows up to `step`, the step of the checkpoint a run
+        resumes from (0 for a run that starts again).
+
+        A row is written just before the checkpoint that includes it: a process killed in
+        between leaves that row behind (or half of it), and the resumed run writes its step
+        again. The file is rewritten atomically, and only when something is cut; a broken
+        line before `step` is refused (ValueError), never appended to.
+        """
+        if self.path is None or not self.path.exists():
+            return
+        _, rows = read_progress_csv(self.path)
+        kept = sum(r["step"] <= step for r in rows)       # steps increase: a prefix
+        if kept == 0:                 # a header alone, or nothing: the next row starts afresh
+            self.path.unlink()
+            return
+        text = read_data(self.path, PROGRESS_LIMIT).decode()
+        if kept == len(rows) and text.endswith("\n"):
+            return
+        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=self.path.name, suffix=".tmp")
+        os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
+        with os.fdopen(fd, "w", newline="") as f:
+            f.write("".join(text.splitlines(keepends=True)[:1 + kept]))
+        os.replace(tmp, self.path)
+
+    def write(self, row: dict):
+        self.rows.append(row)
+        if self.path is None:
+            return
+        new = not self.path.exists()
+        with open(self.path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+
+
+def mean_or_nan(values):
+    return float(np.mean(values)) if len(values) else float("nan")
+
+
+# --- Ctrl-C and SIGTERM -------------------------------------------------------------------------
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)     # Ctrl-C; timeout, schedulers, docker stop
+
+
+class DeferredInterrupt:
+    """Within `with DeferredInterrupt() as stop:`, a first Ctrl-C or SIGTERM only sets
+    `stop.requested` (the signal's name), so the training loop can finish its step, save a
+    consistent checkpoint and raise KeyboardInterrupt(name); a second one interrupts at once."""
+
+    def __init__(self):
+        self.requested = None
+
+    def __enter__(self):
+        self.requested = None
+        self._previous = {s: signal.getsignal(s) for s in STOP_SIGNALS}
+        for s in STOP_SIGNALS:
+            signal.signal(s, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        if self.requested:
+            raise KeyboardInterrupt(self.requested)
+        self.requested = signal.Signals(signum).name
+
+    def __exit__(self, *exc):
+        for s, handler in self._previous.items():
+            signal.signal(s, handler)
+        return False
+
+
+# --- Checkpoints --------------------------------------------------------------------------------
+CHECKPOINT = "checkpoint.pt"
+
+
+KILL_AT_SAVE = "LAELAPS_KILL_AT_SAVE"    # tests: the process kills itself at the Nth save
+# tests: at the Nth save, the process sends itself two SIGINTs, the second inside the save
+INTERRUPT_AT_SAVE = "LAELAPS_INTERRUPT_AT_SAVE"
+_saves = 0
+
+
+def save_checkpoint(path, state: dict):
+    """Write atomically: a temporary file in the same folder, then a rename over the old one.
+
+    A failed write (a full disk) raises OSError and leaves the previous checkpoint whole.
+    """
+    global _saves
+    _saves += 1
+    if os.environ.get(KILL_AT_SAVE) == str(_saves):       # a SIGKILL just before this save
+        os.kill(os.getpid(), signal.SIGKILL)
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
+    os.close(fd)
+    try:
+        if os.environ.get(INTERRUPT_AT_SAVE) == str(_saves):
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGINT)
+        torch.save(state, tmp)
+        os.replace(tmp, path)
+    except RuntimeError as err:          # torch's writer reports a failed write this way
+        raise OSError(f"cannot write {path}, is the disk full? (torch: "
+                      f"{str(err).splitlines()[0]})") from None
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be loaded: unreadable, of another algorithm, or with
+    tensors that do not fit this config's agent."""
+
+
+CHECKPOINT_LIMIT = 4096 * MiB      # a buffer of 10M transitions of Laelaps' sizes: 1 GB
+
+
+def load_checkpoint(path, algo):
+    """Load a checkpoint of `algo`; refuses pickled objects (weights_only) and other algorithms."""
+    path = Path(path)
+    if not os.path.lexists(path):
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    try:
+        state = torch.load(io.BytesIO(read_data(path, CHECKPOINT_LIMIT)), map_location="cpu",
+                           weights_only=True)
+    except Exception as err:             # truncated, corrupt, or holding arbitrary objects
+        raise CheckpointError(f"cannot load checkpoint {path}: "
+                              + " ".join(str(err).split())[:300]) from err
+    if not isinstance(state, dict) or state.get("algo") != algo:
+        found = state.get("algo") if isinstance(state, dict) else type(state).__name__
+        raise CheckpointError(f"checkpoint {path} is from {found!r}, not {algo!r}")
+    return state
+
+
+def load_states(state, targets):
+    """targets[key].load_state_dict(state[key]) for each key ("agent", "buffer", ...).
+
+    A checkpoint whose tensors do not fit this config's networks (another algorithm's
+    relabelled, an edited one) is a CheckpointError, in one line.
+    """
+    try:
+        for key, target in targets.items():
+            target.load_state_dict(state[key])
+    except (RuntimeError, ValueError, KeyError, TypeError, AttributeError) as err:
+        raise CheckpointError("the checkpoint does not fit this config's networks: "
+                              + " ".join(str(err).split())[:300]) from None
+
+
+def renamed(state, names):
+    """An agent's state with its parts' old names (names: old -> new) replaced, so that a
+    checkpoint or policy file written before a part was renamed loads as it is."""
+    return {names.get(key, key): value for key, value in state.items()}
+
+
+def restore_rngs(state, rng: np.random.Generator):
+    """Restore Python, numpy, torch and the algorithm's own generator from a checkpoint."""
+    random.setstate(_to_tuple(state["python"]))
+    np.random.set_state(_to_tuple(state["numpy"]))
+    torch.set_rng_state(state["torch"])
+    rng.bit_generator.state = state["generator"]
+
+
+def rng_states(rng: np.random.Generator):
+    """Python, numpy, torch and the algorithm's own generator, as plain checkpoint data."""
+    kind, keys, pos, has_gauss, cached = np.random.get_state()
+    return {"python": random.getstate(),
+            "numpy": (kind, torch.as_tensor(keys), pos, has_gauss, cached),
+            "torch": torch.get_rng_state(), "generator": rng.bit_generator.state}
+
+
+def _to_tuple(value):
+    if isinstance(value, list):
+        return tuple(_to_tuple(v) for v in value)
+    if isinstance(value, tuple):
+        return tuple(_to_tuple(v) for v in value)
+    if isinstance(value, torch.Tensor):
+        return value.numpy()
+    return value
+
+
+# --- The training run: what every train() shares ---------------------------------------------
+# Validation episode k of every run, whatever its training seed, uses seed VALIDATION_SEED + k:
+# one fixed set, so that runs of different seeds and algorithms are measured on the same
+# episodes and differ by their policies only. (Seed-dependent sets, seed + 10,000 + k,
+# overlapped between training seeds 0, 1, 2 and correlated their curves.)
+VALIDATION_SEED = 10_000
+
+
+# The columns of a validation row that come from the wall clock: the only ones two runs
+# with the same seed may differ in.
+WALL_CLOCK = ("steps_per_s", "updates_per_s", "time")
+REDUCERS = {"mean": mean_or_nan,
+            "min": lambda values: float(np.min(values)) if len(values) else float("nan"),
+            "max": lambda values: float(np.max(values)) if len(values) else float("nan")}
+
+
+def parameter_counts(parts):
+    """{network: number of parameters} of the nn.Modules among the agent's checkpoint parts."""
+    agent = parts.get("agent")
+    return {name: sum(p.numel() for p in getattr(agent, name).parameters())
+            for name in getattr(agent, "PARTS", ()) if isinstance(getattr(agent, name), nn.Module)}
+
+
+class TrainingRun:
+    """The plumbing of a training run, the same for the three algorithms: seeding, the
+    training and validation envs, resume, the validation schedule, progress.csv,
+    checkpoints, Ctrl-C and SIGTERM, the progress callback. What an algorithm *is* (act,
+    store, update) stays in its own train(), a plain loop:
+
+        run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)
+        env, agent, buf = run.env, ...(run.obs_dim, run.act_dim, cfg), ...
+        o, ep_ret = run.start(agent=agent, buffer=buf), 0.0    # what a checkpoint holds
+        with run:                                              # Ctrl-C waits for a step's end
+            for t in range(run.step, cfg.total_steps):
+                a = agent.act(o)
+                o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
+                buf.store(o, a, r, o2, terminated)
+                o, ep_ret = o2, ep_ret + r
+                if terminated or truncated:
+                    o, ep_ret = run.next_episode(ep_ret), 0.0
+                run.record(agent.update(buf.sample(...)))
+                run.end_step(t + 1, agent.policy, logged={"loss_q": "mean", ...})
+        return run.finish()
+
+    run_dir: where progress.csv and checkpoint.pt go (None: keep nothing on disk).
+    resume: continue from run_dir/checkpoint.pt. A new episode starts, seeded from the
+        step count: the simulator's state within an episode is not saved.
+    progress: called after every env step with (step, row), row being the latest
+        validation's log row or None. If it returns a signal's name ("SIGINT",
+        "SIGTERM"), the run stops as that signal would stop it (a Ray task's way to pass
+        on its driver's Ctrl-C: a Ray worker never sees the signal itself).
+    """
+
+    def __init__(self, algo, env_fn, cfg, run_dir=None, resume=False, progress=None):
+        seed_everything(cfg.seed)
+        self.algo, self.cfg, self.run_dir, self.resumed, self.progress = \
+            algo, cfg, run_dir, resume, progress
+        self.rng = np.random.default_rng(cfg.seed)
+        self.env, self.test_env = env_fn(), env_fn()
+        self.action_space = self.env.action_space
+        if not isinstance(self.action_space, gym.spaces.Box):
+            raise ValueError(f"{algo.upper()} needs a Box action space, got {self.action_space}")
+        self.obs_dim, self.act_dim = self.env.observation_space.shape[0], self.action_space.shape[0]
+        self.log, self.step, self.episodes, self.elapsed = ProgressLog(run_dir), 0, 0, 0.0
+        self.parts, self.stats, self.train_returns = {}, [], []
+        self.signals = DeferredInterrupt()
+
+    def start(self, **parts):
+        """Register what a checkpoint holds (name=object with state_dict); on resume, load
+        it all back. Returns the first observation."""
+        self.parts = parts
+        if self.resumed:
+            state = load_checkpoint(Path(self.run_dir) / CHECKPOINT, self.algo)
+            load_states(state, parts)
+            restore_rngs(state["rngs"], self.rng)
+            self.step, self.episodes = state["step"], state["episodes"]
+            self.elapsed = state["elapsed"]
+            self.log.resume_at(self.step)        # rows after the checkpoint are written again
+        self.t0 = time.time()
+        self.last_row_time, self.last_row_step = self.t0, self.step
+        if self.progress is not None:            # a command line run: say what is trained
+            print(f"{self.algo}: " + ", ".join(f"{name} {count:,}" for name, count
+                                               in parameter_counts(parts).items())
+                  + " parameters", file=sys.stderr)
+        self.action_space.seed(self.cfg.seed + self.step)   # for a wrapper that samples it
+        o, _ = self.env.reset(seed=self.cfg.seed + self.step)
+        return o
+
+    def __enter__(self):
+        """From here a first Ctrl-C or SIGTERM only asks to stop: end_step honours it."""
+        self.signals.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        return self.signals.__exit__(*exc)
+
+    def next_episode(self, ep_ret):
+        """An episode ended with return ep_ret: count it, reset the env, return the next
+        episode's first observation."""
+        self.train_returns.append(ep_ret)
+        self.episodes += 1
+        o, _ = self.env.reset()
+        return o
+
+    def record(self, stats: dict):
+        """The statistics of one update, averaged into the next validation row."""
+        self.stats.append(stats)
+
+    def end_step(self, step, policy, logged):
+        """Env step `step` is done. Every eval_every steps (and at the last) validate
+        `policy` (obs -> action in [-1, 1]), write the row and a checkpoint; call progress;
+        and on a first Ctrl-C or SIGTERM save a checkpoint and stop (KeyboardInterrupt).
+        `logged` maps each column to how the updates since the last row are summed up in
+        it: "mean", "min" or "max" of the statistic of record() of that name, or
+        (statistic, "mean" | "min" | "max")."""
+        self.step, row = step, None
+        if step % self.cfg.eval_every == 0 or step == self.cfg.total_steps:
+            row = self._validation_row(policy, logged)
+            self.log.write(row)
+            self.checkpoint()
+            self.train_returns, self.stats = [], []
+        stop = self.signals
+        if self.progress is not None:
+            stop.requested = stop.requested or self.progress(step, row)
+        if stop.requested:
+            self.checkpoint()
+            raise KeyboardInterrupt(stop.requested)
+
+    def _validation_row(self, policy, logged):
+        now = time.time()
+        seconds, steps = now - self.last_row_time, self.step - self.last_row_step
+        self.last_row_time, self.last_row_step = now, self.step
+        eval_return, eval_length = validate(
+            self.test_env, lambda o: to_env_action(policy(o), self.action_space),
+            self.cfg.eval_episodes, VALIDATION_SEED)
+        returns = self.train_returns
+        return {"step": self.step, "eval_return": eval_return, "eval_length": eval_length,
+                "train_return": mean_or_nan(returns), "train_return_min": REDUCERS["min"](returns),
+                "train_return_max": REDUCERS["max"](returns), "episodes": self.episodes,
+                **self._summary(logged),
+                # Since the last row, before this validation: training's own pace.
+                "steps_per_s": steps / seconds, "updates_per_s": len(self.stats) / seconds,
+                "time": self.elapsed + time.time() - self.t0}
+
+    def _summary(self, logged):
+        """The updates' statistics since the last row, summed up as `logged` says."""
+        row = {}
+        for column, how in logged.items():
+            stat, how = (column, how) if isinstance(how, str) else how
+            row[column] = REDUCERS[how]([s[stat] for s in self.stats])
+        return row
+
+    def checkpoint(self):
+        if self.run_dir is None:
+            return
+        save_checkpoint(Path(self.run_dir) / CHECKPOINT, {
+            "algo": self.algo, "config": asdict(self.cfg), "step": self.step,
+            "episodes": self.episodes, "elapsed": self.elapsed + time.time() - self.t0,
+            **{name: part.state_dict() for name, part in self.parts.items()},
+            "rngs": rng_states(self.rng)})
+
+    def finish(self):
+        """Close both envs; returns the rows logged."""
+        self.env.close()
+        self.test_env.close()
+        return self.log.rows
