@@ -1,4 +1,5 @@
-"""Roll out trained policies, record them, and draw the paper's figures.
+"""Roll out trained policies and baselines, film them, drive the robot by hand, and export a
+run's policy (the paper's figures: figures.py).
 
     python evaluate.py RUN_DIR                          # its deterministic policy, its env
     python evaluate.py RUN_DIR --env Laelaps-VaryingRamp-v0 --episodes 5
@@ -8,13 +9,6 @@
     python evaluate.py RUN_DIR --gui                    # watch it in the PyBullet window
     python evaluate.py --interactive                    # drive the toe centres by hand
 
-Figures, each from real runs (`RUNS` are run folders; curves are grouped by algorithm):
-    python evaluate.py RUNS --summary                   # first step at the top, best, last
-    python evaluate.py RUNS --fig5a fig5a.png           # learning curves: mean, band (--band)
-    python evaluate.py runs/fig4a/* --fig4 fig4a.png    # one curve per value of a --sweep
-    python evaluate.py RUNS --fig5b fig5b.png           # CoM paths on the varying ramp
-    python evaluate.py RUN_DIR --fig6 fig6              # long ramp: fig6a.png and fig6b.png
-
 A policy alone, a file of under 1 MB that rollouts, videos and Figs. 5b and 6 take in
 place of a run folder (not the learning curves, which need progress.csv):
     python evaluate.py RUN_DIR --export-policy sac-s0.pt
@@ -23,7 +17,6 @@ place of a run folder (not the learning curves, which need progress.csv):
 import argparse
 import dataclasses
 import io
-import json
 import math
 import os
 import signal
@@ -42,9 +35,9 @@ import numpy as np
 import torch
 
 import envs
-import plots
 import run_folder
 import video
+import algos
 from algos import ALGOS
 from algos.config import check_memory
 from algos.core import episode, to_env_action
@@ -54,7 +47,6 @@ from envs.baselines import yaw_feedback
 from run_folder import UsageError, read_settings
 
 SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
-RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
 
 # --- Policies -----------------------------------------------------------------------------------
@@ -261,122 +253,6 @@ def wilson_interval(k, n, z=1.96):
     return max(0.0, centre - half), min(1.0, centre + half)
 
 
-# --- Figures ---------------------------------------------------------------------------------
-def group_by_algo(run_dirs):
-    """Runs grouped by algorithm, and by variant: "sac" (the paper's equations, or other
-    changes) apart from "sac (authors' code)" (every field of --preset authors)."""
-    groups = defaultdict(list)
-    for run_dir in run_dirs:
-        settings = read_settings(run_dir)
-        groups[variant_label(settings["algo"], settings["config"])].append(run_dir)
-    return dict(sorted(groups.items()))
-
-
-def variant_label(algo, cfg):
-    authors = ALGOS[algo].authors
-    return f"{algo} (authors' code)" if all(getattr(cfg, k) == v for k, v in authors.items()) \
-        else algo
-
-
-def group_by_setting(run_dirs):
-    """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps)."""
-    configs = {}
-    for run_dir in run_dirs:
-        settings = read_settings(run_dir)
-        configs[run_dir] = dict(dataclasses.asdict(settings["config"]), algo=settings["algo"])
-    algos = sorted({c["algo"] for c in configs.values()})
-    if len(algos) > 1:
-        raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(algos)}; "
-                         "use --fig5a")
-    first = next(iter(configs.values()))
-    fields = [k for k in first if k != "seed"
-              and len({json.dumps(c.get(k)) for c in configs.values()}) > 1]
-    if not fields:
-        raise UsageError("--fig4: the runs differ in nothing but the seed; use --fig5a")
-    groups = defaultdict(list)
-    for run_dir, config in sorted(configs.items(), key=lambda kv: [kv[1][k] for k in fields]):
-        groups[", ".join(f"{k}={config[k]}" for k in fields)].append(run_dir)
-    return dict(groups)
-
-
-def run_stats(rows, top=3.0):
-    """(first step at or above `top` or None, best return, its step, last return, mean of
-    the last five, share of validations at or above `top`) of a run's progress rows."""
-    returns = np.array([r["eval_return"] for r in rows])
-    steps = np.array([int(r["step"]) for r in rows])
-    first = steps[returns >= top][0] if (returns >= top).any() else None
-    return (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean(),
-            (returns >= top).mean())
-
-
-def stats_header(width, top=3.0):
-    """The header line of --summary's per-run rows, the run names `width` wide."""
-    return f"{'run':{width}s}first >= {top}   best  (step)    last  last-5 mean  share >= {top}"
-
-
-def stats_row(name, stats, width):
-    """One run's line of --summary, from run_stats."""
-    return (f"{name:{width}s} {str(stats[0] or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
-            f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
-
-
-def summary(run_dirs, top=3.0):
-    """Per run and per algorithm: first step with a validation return of at least `top`
-    (the goal of the training ramp gives about 3.2), best, last, mean of the last five
-    validations, and the share of all validations at or above `top` (how steadily the
-    policy stays at the top)."""
-    width = max(36, *(len(Path(run_dir).name) for run_dir in run_dirs))
-    print(stats_header(width, top))
-    per_algo = defaultdict(list)
-    for algo, dirs in group_by_algo(run_dirs).items():
-        for run_dir in dirs:
-            stats = run_stats(run_folder.read_progress(run_dir), top)
-            per_algo[algo].append(stats)
-            print(stats_row(Path(run_dir).name, stats, width))
-    for algo, rows in per_algo.items():
-        firsts = [r[0] for r in rows if r[0] is not None]
-        last, share = np.array([r[3] for r in rows]), np.array([r[5] for r in rows])
-        print(f"{algo}: reached {top} in {len(firsts)}/{len(rows)} runs"
-              + (f" (first at {min(firsts)}-{max(firsts)} steps)" if firsts else "")
-              + f"; last return {last.mean():.3f} ± {last.std(ddof=1) if len(last) > 1 else 0:.3f} (sd)"
-              + f"; share >= {top}: {share.mean():.2f}")
-
-
-def fig5b(run_dirs, path, env_id, seed):
-    """CoM path of each run's policy on the varying ramp (or another scenario)."""
-    env = make_env(env_id)
-    paths = {}
-    policies = [load_policy(run_dir, env_id) for run_dir in run_dirs]   # all checked first
-    for policy, settings in policies:
-        summary, samples = rollout(env, policy, seed)
-        label = (f"{settings['algo']} s{settings['config'].seed}"
-                 f" ({'top' if summary['reached_goal'] else summary['ended_by']})")
-        paths[label] = samples["com"]
-        print(f"{label}: distance {summary['distance']:.2f} m, return {summary['return']:.3f}")
-    scenario = env.unwrapped.scenario
-    env.close()
-    x = np.linspace(-0.5, scenario.profile()[-1, 0] + 1.0, 300)
-    plots.com_paths(paths, path, terrain=(x, np.array([scenario.height(v) for v in x])),
-                    title=f"CoM path on {env_id}")
-
-
-def fig6(run_dir, prefix, env_id, seed):
-    """Roll and yaw (Fig. 6a) and the right hind leg's torques (Fig. 6b) on the long ramp."""
-    policy, settings = load_policy(run_dir, env_id)
-    env = make_env(env_id)
-    summary, samples = rollout(env, policy, seed)
-    env.close()
-    name = f"{settings['algo']} s{settings['config'].seed} on {env_id}"
-    plots.roll_and_yaw(samples["t"], samples["rpy"], f"{prefix}a.png", title=f"Roll and yaw: {name}")
-    tau = samples["motor_torques"]
-    plots.leg_torques(samples["t"], tau[:, 2 * RH], tau[:, 2 * RH + 1], f"{prefix}b.png",
-                      title=f"Right hind leg: {name}")
-    print(f"{name}: distance {summary['distance']:.2f} m, ended by {summary['ended_by']}; "
-          f"max |roll| {np.abs(samples['rpy'][:, 0]).max():.3f}, max |yaw| "
-          f"{np.abs(samples['rpy'][:, 2]).max():.3f} rad; max |RH torque| "
-          f"{np.abs(tau[:, 2 * RH:2 * RH + 2]).max():.1f} Nm")
-
-
 # --- Driving by hand -------------------------------------------------------------------------------
 def interactive(env_id, seed):
     """The PyBullet GUI with one slider per toe centre; each step reads the sliders."""
@@ -424,18 +300,6 @@ def parser():
                         "(behind and above)")
     p.add_argument("--gui", action="store_true", help="show the rollout in the PyBullet window")
     p.add_argument("--interactive", action="store_true", help="drive the robot with sliders")
-    p.add_argument("--summary", action="store_true",
-                   help="first step at the top, best and last validation return of RUNS")
-    p.add_argument("--fig4", metavar="PNG",
-                   help="learning curves of RUNS grouped by the config field they differ in")
-    p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm "
-                                                  "(and by variant: the paper's equations or "
-                                                  "the authors' code)")
-    p.add_argument("--band", choices=sorted(plots.BANDS),
-                   help="the band of --fig5a and --fig4: range (default), from the lowest to "
-                        "the highest run; t, the 95 %% t interval of the mean (the paper's)")
-    p.add_argument("--fig5b", metavar="PNG", help="CoM paths of RUNS (default env: varying ramp)")
-    p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
     p.add_argument("--export-policy", metavar="FILE.pt",
                    help="write the run's deterministic policy alone (weights only, under 1 MB)")
     p.add_argument("--native", action="store_true",
@@ -455,27 +319,8 @@ def env_for(args, default):
     return env_id
 
 
-FIGURES = ("summary", "fig4", "fig5a", "fig5b", "fig6")
-# Drawn beside Fig. 5a. The authors' own DDPG validation curve, one run on their Gazebo ramp
-# pitched 0.2 rad (11.5 degrees, not the paper's 10), read from results/upward_reward.svg of
-# mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
-# are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
-# (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
-# And the baselines on the validation episodes themselves (seeds 10000-10009), measured by
-# python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy feedback):
-# a curve above the neutral line reacts to what it observes (tests/test_evaluate.py).
-FIG5A_REFERENCES = {
-    "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
-                   ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
-    "marks": {"paper: SAC at the top after 8K steps": 8000},
-    "levels": {"neutral action, same 10 episodes": 2.855,
-               "hand-made feedback, same 10 episodes": 3.187},
-}
-
-
 def check_args(args):
     """Every check that needs no rollout, before any: UsageError naming the input."""
-    figures = [name for name in FIGURES if getattr(args, name)]
     if args.native and numerics.mode() != "native":
         raise UsageError(numerics.TOO_LATE)
     if args.episodes <= 0:
@@ -493,17 +338,7 @@ def check_args(args):
             raise UsageError(f"--speed must lie in [0.05, 20], got {args.speed:g}")
         if len(args.runs) > 2:
             raise UsageError(f"--video films one run, or two side by side, not {len(args.runs)}")
-    outputs = [(option, path) for option, path in (
-        ("--video", args.video), ("--fig4", args.fig4), ("--fig5a", args.fig5a),
-        ("--fig5b", args.fig5b), ("--fig6", args.fig6 and f"{args.fig6}a.png"),
-        ("--fig6", args.fig6 and f"{args.fig6}b.png")) if path]
-    for option, path in outputs:
-        run_folder.check_writable(path, option)
-    paths = [os.path.realpath(path) for _, path in outputs]
-    if len(set(paths)) < len(paths):
-        raise UsageError("two outputs of this command name the same file: "
-                         + " and ".join(f"{option} {path}" for (option, path), real
-                                        in zip(outputs, paths) if paths.count(real) > 1))
+        run_folder.check_writable(args.video, "--video")
     if args.export_policy:
         if Path(args.export_policy).suffix != ".pt":
             raise UsageError(f"--export-policy {args.export_policy}: name the file .pt")
@@ -511,44 +346,33 @@ def check_args(args):
         if len(args.runs) != 1 or not Path(args.runs[0]).is_dir():
             raise UsageError("--export-policy takes one run folder")
     modes = [m for m, given in (("--policy", args.policy), ("--interactive", args.interactive),
-                                ("figures", figures), ("--export-policy", args.export_policy))
-             if given]
+                                ("--export-policy", args.export_policy)) if given]
     if len(modes) > 1:
         raise UsageError(f"{' and '.join(modes)} do different things: give one of them")
     if (args.policy or args.interactive) and args.runs:
         raise UsageError(f"{modes[0]} takes no run folder")
-    if args.band and not (args.fig5a or args.fig4):
-        raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
     if args.video and args.gui:
         raise UsageError("--video films headless and --gui opens the window: give one of them")
-    if figures and (args.video or args.gui):
-        raise UsageError("--video and --gui show a rollout of one run, not a figure")
-    if args.fig6 and len(args.runs) != 1:
-        raise UsageError("--fig6 takes one run folder")
     env_id = env_for(args, "Laelaps-Ramp10-v0")
-    if (args.fig5b or args.fig6 or args.interactive or args.policy == "feedback") and not \
-            is_laelaps(env_id):
-        raise UsageError(f"{env_id!r} is not a Laelaps env: this draws or drives Laelaps II")
-    if figures and not args.runs:
-        raise UsageError(f"--{figures[0]} needs run folders")
+    if (args.interactive or args.policy == "feedback") and not is_laelaps(env_id):
+        raise UsageError(f"{env_id!r} is not a Laelaps env: this drives Laelaps II")
     if not (args.runs or args.policy or args.interactive):
         raise UsageError("give a run folder, --policy neutral|feedback, or --interactive")
     if args.video and args.policy and not is_laelaps(env_id):
         raise UsageError(f"--video films Laelaps II, not {env_id!r}")
     for run_dir in args.runs:
-        if is_policy_file(run_dir):
-            settings = read_policy_file(run_dir)
-            if args.summary or args.fig4 or args.fig5a:
-                raise UsageError(f"{run_dir} holds a policy, not a run's validations: the "
-                                 "learning curves need run folders")
-        else:
-            if not os.path.lexists(Path(run_dir) / "config.json"):  # its kind: read_settings
-                raise UsageError(f"{run_dir} is not a run folder (no config.json)")
-            settings = read_settings(run_dir, device="cpu")
-            if args.summary or args.fig4 or args.fig5a:
-                run_folder.read_progress(run_dir)
+        settings = read_run_or_policy(run_dir)
         if args.video and not is_laelaps(env_for(args, settings["env"])):
             raise UsageError(f"--video films Laelaps II, not {env_for(args, settings['env'])!r}")
+
+
+def read_run_or_policy(source):
+    """The settings of a run folder or a policy file, checked: UsageError naming it."""
+    if is_policy_file(source):
+        return read_policy_file(source)
+    if not os.path.lexists(Path(source) / "config.json"):  # its kind: read_settings
+        raise UsageError(f"{source} is not a run folder (no config.json)")
+    return read_settings(source, device="cpu")
 
 
 def film_of(args, label):
@@ -569,7 +393,8 @@ def write_film(args, films):
           f"{fps:.4g} per simulated second, played at {args.speed:g}x, {size / 1e6:.1f} MB")
 
 
-def _stop(signum, frame):
+def stop_signal(signum, frame):
+    """SIGTERM (or SIGINT) as a KeyboardInterrupt that names it."""
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
@@ -577,7 +402,7 @@ def main(argv=None):
     args = parser().parse_args(argv)
     # Ctrl-C and SIGTERM end a rollout alike, even where a parent shell ignores SIGINT
     # (a background job's).
-    previous = {s: signal.signal(s, _stop) for s in STOP_SIGNALS}
+    previous = {s: signal.signal(s, stop_signal) for s in STOP_SIGNALS}
     try:
         check_args(args)
         if args.interactive:
@@ -595,31 +420,12 @@ def main(argv=None):
             print(f"wrote {args.export_policy} ({size / 1e3:.0f} kB): python evaluate.py "
                   f"{args.export_policy}")
             return 0
-        if args.summary:
-            summary(args.runs)
-        for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
-                                    (args.fig4, group_by_setting, {})):
-            if path:
-                try:
-                    plots.learning_curves(groups(args.runs), path, band=args.band or "range",
-                                          **extra)
-                except ValueError as err:       # the runs share no validation step
-                    raise UsageError(f"{path}: {err}") from None
-                print(f"wrote {path}")
-        if args.fig5b:
-            fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
-            print(f"wrote {args.fig5b}")
-        if args.fig6:
-            fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
-            print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
-        if any(getattr(args, name) for name in FIGURES):
-            return 0
         chosen = env_for(args, None) if (args.env or args.scenario) else None
         policies = [load_policy(run_dir, chosen) for run_dir in args.runs]   # all checked first
         films = []
         for run_dir, (policy, settings) in zip(args.runs, policies):
             print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")
-            label = f"{Path(run_dir).name}: {variant_label(settings['algo'], settings['config'])}"
+            label = f"{Path(run_dir).name}: {algos.variant_label(settings['algo'], settings['config'])}"
             films.append(evaluate(policy, env_for(args, settings["env"]), args.episodes,
                                   args.seed, film_of(args, label), args.gui)[1])
         write_film(args, films)

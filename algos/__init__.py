@@ -23,3 +23,10 @@ ALGOS = {
     "sac": Algo(sac.SACConfig, sac.SAC, sac.train, sac.AUTHORS),
     "ppo": Algo(ppo.PPOConfig, ppo.PPO, ppo.train, ppo.AUTHORS),
 }
+
+
+def variant_label(algo, cfg):
+    """algo, or "algo (authors' code)" when cfg sets every field of its --preset authors."""
+    authors = ALGOS[algo].authors
+    return f"{algo} (authors' code)" if all(getattr(cfg, k) == v for k, v in authors.items()) \
+        else algo

@@ -35,7 +35,7 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the env ids)
-import evaluate
+import figures
 import plots
 from algos.core import validate
 from algos.plumbing import VALIDATION_SEED
@@ -104,11 +104,11 @@ def train_one(task):
 
 
 def summary(run_dirs):
-    """The columns of evaluate.py's --summary, for runs that have only a progress.csv."""
-    print(evaluate.stats_header(24))
+    """The columns of figures.py's --summary, for runs that have only a progress.csv."""
+    print(figures.stats_header(24))
     for run_dir in run_dirs:
-        stats = evaluate.run_stats(plots.read_progress(run_dir))
-        print(evaluate.stats_row(Path(run_dir).name, stats, 24))
+        stats = figures.run_stats(plots.read_progress(run_dir))
+        print(figures.stats_row(Path(run_dir).name, stats, 24))
 
 
 def main():
@@ -150,7 +150,7 @@ def main():
 
     summary(run_dirs)
     if args.ours is not None:
-        ours = evaluate.group_by_algo(sorted(args.ours.iterdir()))
+        ours = figures.group_by_algo(sorted(args.ours.iterdir()))
         groups = {f"ours: {algo}": dirs for algo, dirs in ours.items() if algo in args.algo}
         for algo in args.algo:
             groups[f"SB3: {algo}"] = [d for a, _, d, _ in tasks if a == algo]

@@ -22,11 +22,12 @@ import matplotlib.pyplot   # noqa: F401 (imported for the forks)
 import torch._dynamo       # noqa: F401 (imported for the forks)
 
 import evaluate
+import figures
 import numerics
 import train
 
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPTS = {"train.py": train, "evaluate.py": evaluate}
+SCRIPTS = {"train.py": train, "evaluate.py": evaluate, "figures.py": figures}
 _SERVER = multiprocessing.get_context("forkserver")
 _SERVER.set_forkserver_preload([__name__])     # the server imports this module, so all the above
 # What acts only as an interpreter starts or as a library loads: PYTHON* variables, and the

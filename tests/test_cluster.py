@@ -99,7 +99,7 @@ def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tm
 
 def test_a_ray_task_loads_the_runner_and_no_command_line():
     # cluster.py trains through runner.py, as train.py does: no import circle, and a Ray
-    # worker never loads train.py or evaluate.py (their argument parsers, git, figures).
+    # worker never loads train.py or evaluate.py (their argument parsers, git, rollouts).
     code = ("import sys, numerics; numerics.configure(); import cluster, runner; "
             "print(sorted(m for m in ('train', 'evaluate') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,

@@ -1,4 +1,4 @@
-"""evaluate.py: rollouts of a run, the baseline row, videos, the paper's figures, sliders."""
+"""evaluate.py: rollouts of a run, the baseline row, videos, policy files, sliders."""
 import dataclasses
 import json
 import shutil
@@ -60,46 +60,12 @@ def test_feedback_baseline_runs_on_the_training_ramp():
     assert "Laelaps-Ramp10-v0: 1 episode(s)" in result.stdout
 
 
-def test_fig5a_baseline_lines_are_what_the_baselines_score_on_the_validation_episodes():
-    # The two horizontal lines of Fig. 5a: every run validates on these 10 episodes, so a
-    # curve under the neutral line has not learnt to use what it observes.
-    import gymnasium as gym
-    from algos.core import validate
-    from algos.plumbing import VALIDATION_SEED
-    from algos.sac import SACConfig
-    from envs.baselines import neutral, yaw_feedback
-    env = gym.make("Laelaps-Ramp10-v0")
-    levels = evaluate.FIG5A_REFERENCES["levels"]
-    for policy, label in ((neutral, "neutral action"), (yaw_feedback, "hand-made feedback")):
-        ret, _ = validate(env, policy, SACConfig().eval_episodes, VALIDATION_SEED)
-        assert levels[f"{label}, same 10 episodes"] == pytest.approx(ret, abs=5e-4), label
-    env.close()
-
-
 def test_writes_a_gif_headless(tmp_path):
     gif = tmp_path / "neutral.gif"
     result = run("evaluate.py", "--policy", "neutral", "--env", "Laelaps-Flat-v0", "--episodes", 1,
                  "--video", gif)
     assert result.returncode == 0, result.stderr
     assert gif.read_bytes()[:6] == b"GIF89a"
-
-
-def test_summary_reports_each_run_and_each_algorithm(runs):
-    result = run("evaluate.py", runs / "sac", runs / "ppo", "--summary")
-    assert result.returncode == 0, result.stderr
-    assert "first >= 3.0" in result.stdout
-    assert "sac: reached 3.0 in" in result.stdout and "ppo: reached 3.0 in" in result.stdout
-
-
-def test_draws_the_papers_figures_from_runs(runs, tmp_path):
-    result = run("evaluate.py", runs / "sac", runs / "ppo", "--fig5a", tmp_path / "fig5a.png",
-                 "--fig5b", tmp_path / "fig5b.png")
-    assert result.returncode == 0, result.stderr
-    result = run("evaluate.py", runs / "sac", "--fig6", tmp_path / "fig6")
-    assert result.returncode == 0, result.stderr
-    assert "max |RH torque|" in result.stdout
-    for name in ("fig5a.png", "fig5b.png", "fig6a.png", "fig6b.png"):
-        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
 def fake_run(folder, algo="sac", **config):
@@ -111,26 +77,10 @@ def fake_run(folder, algo="sac", **config):
     return folder
 
 
-def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
-    a500 = fake_run(tmp_path / "a", inv_alpha=500.0)
-    a15 = fake_run(tmp_path / "b", inv_alpha=15.0)
-    a15_s1 = fake_run(tmp_path / "c", inv_alpha=15.0, seed=1)
-    groups = evaluate.group_by_setting([a500, a15, a15_s1])
-    assert groups == {"inv_alpha=15.0": [a15, a15_s1], "inv_alpha=500.0": [a500]}   # numeric order
-
-
-def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
-    s0, s1 = fake_run(tmp_path / "s0"), fake_run(tmp_path / "s1", seed=1)
-    with pytest.raises(evaluate.UsageError, match="nothing but the seed"):
-        evaluate.group_by_setting([s0, s1])
-    with pytest.raises(evaluate.UsageError, match="one algorithm, not ddpg, sac"):
-        evaluate.group_by_setting([s0, fake_run(tmp_path / "d", algo="ddpg")])
-
-
-def refused(argv, capsys):
-    """(exit status, stderr) of evaluate.py's main in this process."""
+def refused(argv, capsys, main=evaluate.main):
+    """(exit status, stderr) of a command's main (evaluate.py's) in this process."""
     try:
-        code = evaluate.main([str(a) for a in argv])
+        code = main([str(a) for a in argv])
     except SystemExit as exit:           # argparse's own errors
         code = exit.code
     return code, capsys.readouterr().err
@@ -141,8 +91,6 @@ BAD_INPUT = {
     "options": [
         (["nowhere"], "is not a run folder"),
         ([], "give a run folder"),
-        (["--fig4", "fig4.png"], "--fig4 needs run folders"),
-        (["--summary"], "--summary needs run folders"),
         (["--episodes", "0", "--policy", "neutral"], "--episodes must be positive"),
         (["--seed", "-1", "--policy", "neutral"], "--seed must be non-negative"),
         (["--policy", "neutral", "--env", "Nope-v1"], "unknown env id"),
@@ -150,9 +98,6 @@ BAD_INPUT = {
         (["--policy", "feedback", "--env", "Pendulum-v1"], "not a Laelaps env"),
         (["--policy", "neutral", "--interactive"], "do different things"),
         (["{sac}", "--policy", "neutral"], "--policy takes no run folder"),
-        (["{sac}", "{ppo}", "--fig6", "{tmp}/f"], "--fig6 takes one run folder"),
-        (["{sac}", "--fig5a", "{tmp}/f.png", "--video", "{tmp}/w.gif"], "not a figure"),
-        (["{sac}", "--fig5b", "{tmp}/f.png", "--env", "Pendulum-v1"], "not a Laelaps env"),
     ],
     "output paths": [
         (["--policy", "neutral", "--video", "x.avi"], "name the file .gif, or .mp4"),
@@ -162,22 +107,18 @@ BAD_INPUT = {
         (["--policy", "neutral", "--video", "v.gif", "--gui"], "give one of them"),
         (["--policy", "neutral", "--video", "/nowhere/v.gif"], "the folder /nowhere does not exist"),
         (["--policy", "neutral", "--video", "{gif_folder}"], "is a folder, not a file name"),
-        (["{sac}", "--fig5a", "/nowhere/f.png"], "--fig5a /nowhere/f.png: the folder /nowhere"),
-        (["{sac}", "--fig6", "/nowhere/f"], "--fig6 /nowhere/fa.png: the folder /nowhere"),
-        (["{sac}", "--fig5b", "{tmp}/" + "x" * 300 + ".png"], "longer than 255 bytes"),
+        (["--policy", "neutral", "--video", "{tmp}/" + "x" * 300 + ".gif"], "longer than 255 bytes"),
     ],
     "run folders": [
         (["{sac}", "--env", "CartPole-v1"], "trained on Laelaps-Ramp10-v0, whose observation_space"),
         (["{sac}", "--env", "Pendulum-v1"], "trained on Laelaps-Ramp10-v0, whose observation_space"),
-        (["{planned}", "--summary"], "has no validation yet (no progress.csv)"),
         (["{planned}"], "no checkpoint at"),
     ],
     "policy files": [
         (["{sac}", "--export-policy", "{tmp}/p.txt"], "p.txt: name the file .pt"),
         (["{sac}", "{ppo}", "--export-policy", "{tmp}/p.pt"], "takes one run folder"),
         (["{sac}", "--export-policy", "/nowhere/p.pt"], "the folder /nowhere does not exist"),
-        (["{sac}", "--export-policy", "{tmp}/p.pt", "--fig5b", "{tmp}/f.png"], "do different things"),
-        (["{sac_policy}", "--fig5a", "{tmp}/f.png"], "holds a policy, not a run's validations"),
+        (["{sac}", "--export-policy", "{tmp}/p.pt", "--policy", "neutral"], "do different things"),
         (["{sac}/checkpoint.pt"], "is not a policy file"),
         (["{module_policy}"], "is not a registered env id"),
         (["{pickled_policy}"], "cannot read policy"),
@@ -271,22 +212,10 @@ UNTRUSTED = [
      "the checkpoint does not fit this config's networks"),
     (edit_checkpoint(lambda s: without(s, "agent")), "the checkpoint does not fit"),
 ]
-BROKEN_PROGRESS = [
-    (lambda run: (run / "progress.csv").write_text(""), "has no validation yet"),
-    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0\n10,2.0\n"),
-     "line 3 is broken (step 10 does not follow step 10)"),
-    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0,7\n"),
-     "line 2 is broken (3 fields, the header has 2)"),
-]
-
-
-@pytest.mark.parametrize("change, message, command", [
-    *[(change, message, ["--episodes", "1"]) for change, message in UNTRUSTED],
-    *[(change, message, ["--summary"]) for change, message in BROKEN_PROGRESS]])
-def test_a_broken_or_foreign_run_folder_is_one_line(runs, tmp_path, capsys, change, message,
-                                                     command):
+@pytest.mark.parametrize("change, message", UNTRUSTED)
+def test_a_broken_or_foreign_run_folder_is_one_line(runs, tmp_path, capsys, change, message):
     run = broken_copy(runs / "sac", tmp_path, "run", change)
-    code, err = refused([run, *command], capsys)
+    code, err = refused([run, "--episodes", "1"], capsys)
     assert code == 2 and message in err, err
 
 

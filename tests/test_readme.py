@@ -24,3 +24,44 @@ def test_every_quickstart_command_starts_with_the_one_install_step():
     train, test = quickstart_commands()
     assert train.startswith("pip install -r requirements.txt && ")
     assert test.startswith("pip install -r requirements.txt -r requirements-ray.txt && ")
+
+
+SCRIPTS = ("train", "evaluate", "figures")
+# Lab 8's Build it adds this scenario; its commands run once the student has.
+BUILT_IN_A_LAB = "--scenario ramp12"
+
+
+def documented_commands():
+    """(file, command) of every `python train.py|evaluate.py|figures.py ...` in the README
+    and docs/, from code blocks and inline code."""
+    found = []
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]:
+        text = page.read_text()
+        spans = re.findall(r"`([^`\n]+)`", text) + re.findall(r"^ *(python .+)$", text, re.M)
+        for span in spans:
+            for match in re.finditer(r"python (train|evaluate|figures)\.py((?: (?!then\b|and\b)[^ ;|]+)*)",
+                                     span):
+                found.append((page.relative_to(ROOT), match.group(1), match.group(2).split()))
+    return found
+
+
+def test_every_documented_command_is_one_its_script_takes():
+    # The commands of the README, the results and the labs are what readers type: each
+    # must parse with its script's options (train.py, evaluate.py or figures.py).
+    import evaluate
+    import figures
+    import train
+    parsers = {name: module.parser() for name, module in
+               zip(SCRIPTS, (train, evaluate, figures))}
+    commands = documented_commands()
+    assert len(commands) > 80
+    wrong = []
+    for page, script, words in commands:
+        if BUILT_IN_A_LAB in " ".join(words):
+            continue
+        try:
+            parsers[script].parse_args([w for w in words if w != "..."])   # "...": elided
+        except SystemExit as exit:                   # argparse refuses: status 2; --help: 0
+            if exit.code:
+                wrong.append(f"{page}: python {script}.py {' '.join(words)}")
+    assert not wrong, "commands the scripts refuse:\n" + "\n".join(wrong)

@@ -1,6 +1,6 @@
 """docs/results.md agrees with the run files it reports, and those files are complete.
 
-The report quotes `python evaluate.py RUNS --summary` for each experiment; these tests
+The report quotes `python figures.py RUNS --summary` for each experiment; these tests
 recompute every quoted summary from docs/results/runs/, so a number in the report cannot
 drift away from the data that anyone can redraw the figures from. The final policy of
 each Fig. 5a run is kept as a policy file (docs/results/policies/): each one loads and
@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import evaluate
+import figures
 import plots
 from benchmarks import peer_sb3
 
@@ -52,7 +53,7 @@ def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_the_reports_summary_is_what_evaluate_prints_from_those_runs(experiment, capsys):
-    evaluate.summary(runs_of(experiment))
+    figures.summary(runs_of(experiment))
     assert capsys.readouterr().out == quoted_summary(experiment)
 
 

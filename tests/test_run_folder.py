@@ -60,8 +60,8 @@ def test_a_fork_will_not_stand_in_for_an_interpreter_with_another_pythonpath(boo
 
 @pytest.mark.parametrize("command", [
     ["evaluate.py", "{run}"],
-    ["evaluate.py", "{run}", "--fig5b", "{tmp}/fig.png"],
-    ["evaluate.py", "{run}", "--summary"],
+    ["figures.py", "{run}", "--fig5b", "{tmp}/fig.png"],
+    ["figures.py", "{run}", "--summary"],
     ["train.py", "--resume", "{run}"],
 ])
 def test_a_run_folder_naming_a_module_import_is_refused_and_runs_nothing(booby_trapped_run,
@@ -332,7 +332,7 @@ def test_a_name_too_long_or_a_policy_that_is_a_fifo_is_one_line(tmp_path):
 
 def test_two_outputs_of_one_command_naming_one_file_are_refused(finished, tmp_path):
     same = tmp_path / "same.png"
-    result = forked.run("evaluate.py", finished, "--fig5a", same, "--fig4", same)
+    result = forked.run("figures.py", finished, "--fig5a", same, "--fig4", same)
     assert result.returncode == 2 and "two outputs of this command name the same file" \
         in result.stderr
     assert not same.exists()

@@ -1,0 +1,279 @@
+"""The paper's figures and the summary of training runs, each from real run folders.
+
+    python figures.py RUNS --summary                    # first step at the top, best, last
+    python figures.py RUNS --fig5a fig5a.png            # learning curves: mean, band (--band)
+    python figures.py runs/fig4a/* --fig4 fig4a.png     # one curve per value of a --sweep
+    python figures.py RUNS --fig5b fig5b.png            # CoM paths on the varying ramp
+    python figures.py RUN_DIR --fig6 fig6               # long ramp: fig6a.png and fig6b.png
+
+RUNS are run folders written by train.py; the curves are grouped by algorithm (and by
+variant: the paper's equations or the authors' code). Figs. 5b and 6 roll the final
+policies out (evaluate.py's rollouts) and also take policy files (evaluate.py
+--export-policy); the summary and the learning curves need run folders, whose progress.csv
+they read. Several figures may be drawn by one command.
+"""
+import argparse
+import dataclasses
+import json
+import os
+import signal
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+import numerics
+
+# First of all: how torch, MKL and numpy compute is set before they load (numerics.py).
+numerics.configure(native=__name__ == "__main__" and "--native" in sys.argv[1:])
+
+import numpy as np
+
+import algos
+import envs
+import plots
+import run_folder
+from algos.plumbing import STOP_SIGNALS
+from evaluate import (env_for, is_laelaps, is_policy_file, load_policy, make_env,
+                      read_run_or_policy, rollout, stop_signal)
+from run_folder import UsageError, read_settings
+
+RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
+
+
+# --- Learning curves and the summary: progress.csv -------------------------------------------
+def group_by_algo(run_dirs):
+    """Runs grouped by algorithm, and by variant: "sac" (the paper's equations, or other
+    changes) apart from "sac (authors' code)" (every field of --preset authors)."""
+    groups = defaultdict(list)
+    for run_dir in run_dirs:
+        settings = read_settings(run_dir)
+        groups[algos.variant_label(settings["algo"], settings["config"])].append(run_dir)
+    return dict(sorted(groups.items()))
+
+
+def group_by_setting(run_dirs):
+    """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps)."""
+    configs = {}
+    for run_dir in run_dirs:
+        settings = read_settings(run_dir)
+        configs[run_dir] = dict(dataclasses.asdict(settings["config"]), algo=settings["algo"])
+    algos = sorted({c["algo"] for c in configs.values()})
+    if len(algos) > 1:
+        raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(algos)}; "
+                         "use --fig5a")
+    first = next(iter(configs.values()))
+    fields = [k for k in first if k != "seed"
+              and len({json.dumps(c.get(k)) for c in configs.values()}) > 1]
+    if not fields:
+        raise UsageError("--fig4: the runs differ in nothing but the seed; use --fig5a")
+    groups = defaultdict(list)
+    for run_dir, config in sorted(configs.items(), key=lambda kv: [kv[1][k] for k in fields]):
+        groups[", ".join(f"{k}={config[k]}" for k in fields)].append(run_dir)
+    return dict(groups)
+
+
+def run_stats(rows, top=3.0):
+    """(first step at or above `top` or None, best return, its step, last return, mean of
+    the last five, share of validations at or above `top`) of a run's progress rows."""
+    returns = np.array([r["eval_return"] for r in rows])
+    steps = np.array([int(r["step"]) for r in rows])
+    first = steps[returns >= top][0] if (returns >= top).any() else None
+    return (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean(),
+            (returns >= top).mean())
+
+
+def stats_header(width, top=3.0):
+    """The header line of --summary's per-run rows, the run names `width` wide."""
+    return f"{'run':{width}s}first >= {top}   best  (step)    last  last-5 mean  share >= {top}"
+
+
+def stats_row(name, stats, width):
+    """One run's line of --summary, from run_stats."""
+    return (f"{name:{width}s} {str(stats[0] or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
+            f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
+
+
+def summary(run_dirs, top=3.0):
+    """Per run and per algorithm: first step with a validation return of at least `top`
+    (the goal of the training ramp gives about 3.2), best, last, mean of the last five
+    validations, and the share of all validations at or above `top` (how steadily the
+    policy stays at the top)."""
+    width = max(36, *(len(Path(run_dir).name) for run_dir in run_dirs))
+    print(stats_header(width, top))
+    per_algo = defaultdict(list)
+    for algo, dirs in group_by_algo(run_dirs).items():
+        for run_dir in dirs:
+            stats = run_stats(run_folder.read_progress(run_dir), top)
+            per_algo[algo].append(stats)
+            print(stats_row(Path(run_dir).name, stats, width))
+    for algo, rows in per_algo.items():
+        firsts = [r[0] for r in rows if r[0] is not None]
+        last, share = np.array([r[3] for r in rows]), np.array([r[5] for r in rows])
+        print(f"{algo}: reached {top} in {len(firsts)}/{len(rows)} runs"
+              + (f" (first at {min(firsts)}-{max(firsts)} steps)" if firsts else "")
+              + f"; last return {last.mean():.3f} ± {last.std(ddof=1) if len(last) > 1 else 0:.3f} (sd)"
+              + f"; share >= {top}: {share.mean():.2f}")
+
+
+# --- Figs. 5b and 6: rollouts of the final policies -------------------------------------
+def fig5b(run_dirs, path, env_id, seed):
+    """CoM path of each run's policy on the varying ramp (or another scenario)."""
+    env = make_env(env_id)
+    paths = {}
+    policies = [load_policy(run_dir, env_id) for run_dir in run_dirs]   # all checked first
+    for policy, settings in policies:
+        summary, samples = rollout(env, policy, seed)
+        label = (f"{settings['algo']} s{settings['config'].seed}"
+                 f" ({'top' if summary['reached_goal'] else summary['ended_by']})")
+        paths[label] = samples["com"]
+        print(f"{label}: distance {summary['distance']:.2f} m, return {summary['return']:.3f}")
+    scenario = env.unwrapped.scenario
+    env.close()
+    x = np.linspace(-0.5, scenario.profile()[-1, 0] + 1.0, 300)
+    plots.com_paths(paths, path, terrain=(x, np.array([scenario.height(v) for v in x])),
+                    title=f"CoM path on {env_id}")
+
+
+def fig6(run_dir, prefix, env_id, seed):
+    """Roll and yaw (Fig. 6a) and the right hind leg's torques (Fig. 6b) on the long ramp."""
+    policy, settings = load_policy(run_dir, env_id)
+    env = make_env(env_id)
+    summary, samples = rollout(env, policy, seed)
+    env.close()
+    name = f"{settings['algo']} s{settings['config'].seed} on {env_id}"
+    plots.roll_and_yaw(samples["t"], samples["rpy"], f"{prefix}a.png", title=f"Roll and yaw: {name}")
+    tau = samples["motor_torques"]
+    plots.leg_torques(samples["t"], tau[:, 2 * RH], tau[:, 2 * RH + 1], f"{prefix}b.png",
+                      title=f"Right hind leg: {name}")
+    print(f"{name}: distance {summary['distance']:.2f} m, ended by {summary['ended_by']}; "
+          f"max |roll| {np.abs(samples['rpy'][:, 0]).max():.3f}, max |yaw| "
+          f"{np.abs(samples['rpy'][:, 2]).max():.3f} rad; max |RH torque| "
+          f"{np.abs(tau[:, 2 * RH:2 * RH + 2]).max():.1f} Nm")
+
+
+# Drawn beside Fig. 5a. The authors' own DDPG validation curve, one run on their Gazebo ramp
+# pitched 0.2 rad (11.5 degrees, not the paper's 10), read from results/upward_reward.svg of
+# mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
+# are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
+# (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
+# And the baselines on the validation episodes themselves (seeds 10000-10009), measured by
+# python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy feedback):
+# a curve above the neutral line reacts to what it observes (tests/test_evaluate.py).
+FIG5A_REFERENCES = {
+    "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
+                   ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
+    "marks": {"paper: SAC at the top after 8K steps": 8000},
+    "levels": {"neutral action, same 10 episodes": 2.855,
+               "hand-made feedback, same 10 episodes": 3.187},
+}
+
+
+# --- Command line ------------------------------------------------------------------------------
+FIGURES = ("summary", "fig4", "fig5a", "fig5b", "fig6")
+CURVES = ("summary", "fig4", "fig5a")         # what needs run folders' progress.csv
+
+
+def parser():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=__doc__.split("\n", 2)[2])
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR",
+                   help="run folders written by train.py (Figs. 5b and 6: or policy files)")
+    p.add_argument("--summary", action="store_true",
+                   help="first step at the top, best and last validation return of RUNS")
+    p.add_argument("--fig4", metavar="PNG",
+                   help="learning curves of RUNS grouped by the config field they differ in")
+    p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm "
+                                                  "(and by variant: the paper's equations or "
+                                                  "the authors' code)")
+    p.add_argument("--band", choices=sorted(plots.BANDS),
+                   help="the band of --fig5a and --fig4: range (default), from the lowest to "
+                        "the highest run; t, the 95 %% t interval of the mean (the paper's)")
+    p.add_argument("--fig5b", metavar="PNG", help="CoM paths of RUNS (default env: varying ramp)")
+    p.add_argument("--fig6", metavar="PREFIX", help="roll/yaw and RH torques (default: long ramp)")
+    p.add_argument("--env", help="env id of Figs. 5b and 6 (default: the varying, the long ramp)")
+    p.add_argument("--scenario", choices=sorted({s for s, _ in envs.ENV_IDS.values()}),
+                   help="a Laelaps scenario instead of --env (e.g. varying, long)")
+    p.add_argument("--seed", type=int, default=100, help="episode seed of Figs. 5b and 6")
+    p.add_argument("--native", action="store_true",
+                   help="compute with this CPU's fastest kernels (default: portable numerics, "
+                        "the same on every x86-64 CPU with AVX2; docs/performance.md)")
+    return p
+
+
+def check_args(args):
+    """Every check that needs no rollout, before any: UsageError naming the input."""
+    if args.native and numerics.mode() != "native":
+        raise UsageError(numerics.TOO_LATE)
+    figures = [name for name in FIGURES if getattr(args, name)]
+    if not figures:
+        raise UsageError("give a figure: " + ", ".join(f"--{name}" for name in FIGURES))
+    if args.seed < 0:
+        raise UsageError(f"--seed must be non-negative, got {args.seed}")
+    if args.env and args.scenario:
+        raise UsageError("give --env or --scenario, not both")
+    if args.band and not (args.fig5a or args.fig4):
+        raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
+    if args.fig6 and len(args.runs) != 1:
+        raise UsageError("--fig6 takes one run folder")
+    outputs = [(option, path) for option, path in (
+        ("--fig4", args.fig4), ("--fig5a", args.fig5a), ("--fig5b", args.fig5b),
+        ("--fig6", args.fig6 and f"{args.fig6}a.png"),
+        ("--fig6", args.fig6 and f"{args.fig6}b.png")) if path]
+    for option, path in outputs:
+        run_folder.check_writable(path, option)
+    paths = [os.path.realpath(path) for _, path in outputs]
+    if len(set(paths)) < len(paths):
+        raise UsageError("two outputs of this command name the same file: "
+                         + " and ".join(f"{option} {path}" for (option, path), real
+                                        in zip(outputs, paths) if paths.count(real) > 1))
+    for default, given in (("Laelaps-VaryingRamp-v0", args.fig5b), ("Laelaps-LongRamp-v0", args.fig6)):
+        if given and not is_laelaps(env_for(args, default)):
+            raise UsageError(f"{env_for(args, default)!r} is not a Laelaps env: this draws "
+                             "Laelaps II")
+    for run_dir in args.runs:
+        read_run_or_policy(run_dir)
+        if any(getattr(args, name) for name in CURVES):
+            if is_policy_file(run_dir):
+                raise UsageError(f"{run_dir} holds a policy, not a run's validations: the "
+                                 "learning curves need run folders")
+            run_folder.read_progress(run_dir)
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    previous = {s: signal.signal(s, stop_signal) for s in STOP_SIGNALS}
+    try:
+        check_args(args)
+        if args.summary:
+            summary(args.runs)
+        for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
+                                    (args.fig4, group_by_setting, {})):
+            if path:
+                try:
+                    plots.learning_curves(groups(args.runs), path, band=args.band or "range",
+                                          **extra)
+                except ValueError as err:       # the runs share no validation step
+                    raise UsageError(f"{path}: {err}") from None
+                print(f"wrote {path}")
+        if args.fig5b:
+            fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
+            print(f"wrote {args.fig5b}")
+        if args.fig6:
+            fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
+            print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
+    except UsageError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt as stop:
+        name = stop.args[0] if stop.args else "SIGINT"
+        print(f"\ninterrupted ({name}); every file written is whole", file=sys.stderr)
+        return 128 + signal.Signals[name].value
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_folder.as_command(main))

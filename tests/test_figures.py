@@ -1,0 +1,95 @@
+"""figures.py: the summary and the paper's figures, from real run folders; its bad input."""
+import pytest
+
+import figures
+from tests.test_evaluate import broken_copy, fake_run, folders, policies, refused, run, runs  # noqa: F401
+
+
+def test_fig5a_baseline_lines_are_what_the_baselines_score_on_the_validation_episodes():
+    # The two horizontal lines of Fig. 5a: every run validates on these 10 episodes, so a
+    # curve under the neutral line has not learnt to use what it observes.
+    import gymnasium as gym
+    from algos.core import validate
+    from algos.plumbing import VALIDATION_SEED
+    from algos.sac import SACConfig
+    from envs.baselines import neutral, yaw_feedback
+    env = gym.make("Laelaps-Ramp10-v0")
+    levels = figures.FIG5A_REFERENCES["levels"]
+    for policy, label in ((neutral, "neutral action"), (yaw_feedback, "hand-made feedback")):
+        ret, _ = validate(env, policy, SACConfig().eval_episodes, VALIDATION_SEED)
+        assert levels[f"{label}, same 10 episodes"] == pytest.approx(ret, abs=5e-4), label
+    env.close()
+
+
+def test_summary_reports_each_run_and_each_algorithm(runs):
+    result = run("figures.py", runs / "sac", runs / "ppo", "--summary")
+    assert result.returncode == 0, result.stderr
+    assert "first >= 3.0" in result.stdout
+    assert "sac: reached 3.0 in" in result.stdout and "ppo: reached 3.0 in" in result.stdout
+
+
+def test_draws_the_papers_figures_from_runs(runs, tmp_path):
+    result = run("figures.py", runs / "sac", runs / "ppo", "--fig5a", tmp_path / "fig5a.png",
+                 "--fig5b", tmp_path / "fig5b.png")
+    assert result.returncode == 0, result.stderr
+    result = run("figures.py", runs / "sac", "--fig6", tmp_path / "fig6")
+    assert result.returncode == 0, result.stderr
+    assert "max |RH torque|" in result.stdout
+    for name in ("fig5a.png", "fig5b.png", "fig6a.png", "fig6b.png"):
+        assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+
+
+def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
+    a500 = fake_run(tmp_path / "a", inv_alpha=500.0)
+    a15 = fake_run(tmp_path / "b", inv_alpha=15.0)
+    a15_s1 = fake_run(tmp_path / "c", inv_alpha=15.0, seed=1)
+    groups = figures.group_by_setting([a500, a15, a15_s1])
+    assert groups == {"inv_alpha=15.0": [a15, a15_s1], "inv_alpha=500.0": [a500]}   # numeric order
+
+
+def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
+    s0, s1 = fake_run(tmp_path / "s0"), fake_run(tmp_path / "s1", seed=1)
+    with pytest.raises(figures.UsageError, match="nothing but the seed"):
+        figures.group_by_setting([s0, s1])
+    with pytest.raises(figures.UsageError, match="one algorithm, not ddpg, sac"):
+        figures.group_by_setting([s0, fake_run(tmp_path / "d", algo="ddpg")])
+
+
+# Bad input: one line on stderr, exit status 2, before any rollout or figure.
+BAD_INPUT = [
+    (["{sac}"], "give a figure: --summary, --fig4, --fig5a, --fig5b, --fig6"),
+    (["nowhere", "--summary"], "is not a run folder"),
+    (["{sac}", "{ppo}", "--fig6", "{tmp}/f"], "--fig6 takes one run folder"),
+    (["{sac}", "--fig5b", "{tmp}/f.png", "--env", "Pendulum-v1"], "not a Laelaps env"),
+    (["{sac}", "--fig5b", "{tmp}/f.png", "--env", "Laelaps-Flat-v0", "--scenario", "long"], "not both"),
+    (["{sac}", "--summary", "--band", "t"], "--band is the band of --fig5a or --fig4"),
+    (["{sac}", "--fig5a", "/nowhere/f.png"], "--fig5a /nowhere/f.png: the folder /nowhere"),
+    (["{sac}", "--fig6", "/nowhere/f"], "--fig6 /nowhere/fa.png: the folder /nowhere"),
+    (["{sac}", "--fig5b", "{tmp}/" + "x" * 300 + ".png"], "longer than 255 bytes"),
+    (["{sac}", "--fig5a", "{tmp}/f.png", "--fig5b", "{tmp}/f.png"], "name the same file"),
+    (["{planned}", "--summary"], "has no validation yet (no progress.csv)"),
+    (["{sac_policy}", "--fig5a", "{tmp}/f.png"], "holds a policy, not a run's validations"),
+]
+
+
+@pytest.mark.parametrize("args, message", BAD_INPUT, ids=[" ".join(a)[:60] for a, _ in BAD_INPUT])
+def test_bad_input_is_one_line_before_any_figure(folders, capsys, args, message):
+    code, err = refused([a.format(**folders) for a in args], capsys, figures.main)
+    assert code == 2 and message in err, err
+    assert len([line for line in err.splitlines() if "error" in line]) == 1     # one line
+
+
+BROKEN_PROGRESS = [
+    (lambda run: (run / "progress.csv").write_text(""), "has no validation yet"),
+    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0\n10,2.0\n"),
+     "line 3 is broken (step 10 does not follow step 10)"),
+    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0,7\n"),
+     "line 2 is broken (3 fields, the header has 2)"),
+]
+
+
+@pytest.mark.parametrize("change, message", BROKEN_PROGRESS)
+def test_a_broken_progress_csv_is_one_line(runs, tmp_path, capsys, change, message):
+    run = broken_copy(runs / "sac", tmp_path, "run", change)
+    code, err = refused([run, "--summary"], capsys, figures.main)
+    assert code == 2 and message in err, err
