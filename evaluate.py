@@ -44,7 +44,7 @@ from algos.core import episode, to_env_action
 from algos.plumbing import (CHECKPOINT, STOP_SIGNALS, MiB, load_checkpoint, load_states, read_data,
                             renamed)
 from envs.baselines import yaw_feedback
-from run_folder import UsageError, read_settings
+from run_folder import CONFIG, UsageError, read_settings
 
 SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
 
@@ -80,8 +80,8 @@ def load_agent(source, env_id=None):
     exported = is_policy_file(source)
     settings = read_policy_file(source) if exported else read_settings(source, device="cpu")
     algo = settings["algo"]
-    trained_on = gym.make(settings["env"])
-    target = gym.make(env_id) if env_id else trained_on
+    trained_on = run_folder.make_env(settings["env"])
+    target = run_folder.make_env(env_id) if env_id else trained_on
     try:
         check_same_spaces(trained_on, target, settings["env"], env_id)
         agent_class = ALGOS[algo].agent
@@ -102,6 +102,13 @@ def load_agent(source, env_id=None):
         agent = agent_class(*dims, cfg)
         parts = PolicyParts(agent) if exported else agent
         load_states(state, {"agent": parts})
+        # A run that diverged (or an edited file) holds nan or inf weights: its policy
+        # would act with nan, and the rollout stop on Diverged at its first step.
+        broken = [name for name in agent.POLICY_PARTS
+                  if not all(torch.isfinite(p).all() for p in getattr(agent, name).parameters())]
+        if broken:
+            raise ValueError(f"the weights of its {', '.join(broken)} are not all finite "
+                             "(nan or inf): a run that diverged, or an edited file")
     except (OSError, ValueError) as err:
         raise UsageError(f"cannot read {'policy' if exported else 'run'} {source}: {err}") \
             from None
@@ -171,7 +178,7 @@ def check_same_spaces(trained_on, target, trained_id, target_id):
 
 def neutral_policy(env_id):
     """The neutral constant action: every toe centre in the middle of its range."""
-    env = gym.make(env_id)                 # closed at once: each open env holds its world
+    env = run_folder.make_env(env_id)      # closed at once: each open env holds its world
     space = env.action_space
     env.close()
     middle = ((space.low + space.high) / 2).astype(space.dtype)
@@ -207,10 +214,7 @@ def make_env(env_id, **kwargs):
     was asked for where none can open."""
     if is_laelaps(env_id):
         kwargs["sample_every"] = SAMPLE_EVERY
-    try:
-        return gym.make(env_id, **kwargs)
-    except RuntimeError as err:          # robot.sim: "the PyBullet window needs a display"
-        raise UsageError(str(err)) from None
+    return run_folder.make_env(env_id, **kwargs)
 
 
 def evaluate(policy, env_id, episodes, seed, film=None, gui=False):
@@ -370,8 +374,12 @@ def read_run_or_policy(source):
     """The settings of a run folder or a policy file, checked: UsageError naming it."""
     if is_policy_file(source):
         return read_policy_file(source)
-    if not os.path.lexists(Path(source) / "config.json"):  # its kind: read_settings
-        raise UsageError(f"{source} is not a run folder (no config.json)")
+    try:
+        os.lstat(Path(source) / CONFIG)          # what kind of file it is: read_settings
+    except FileNotFoundError:
+        raise UsageError(f"{source} is not a run folder (no {CONFIG})") from None
+    except OSError as err:                       # a folder one may not read, a name too long
+        raise UsageError(f"cannot read {source}: {err.strerror or err}") from None
     return read_settings(source, device="cpu")
 
 

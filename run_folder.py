@@ -21,6 +21,8 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
+import gymnasium as gym
+
 import envs
 import numerics
 from algos import ALGOS
@@ -57,6 +59,19 @@ def as_command(main):
 
 
 # --- Reading: untrusted input -------------------------------------------------------------
+def make_env(env_id, **kwargs):
+    """gym.make of an env id that a user or a run folder names; UsageError, naming why, for
+    an env this machine cannot make (a package it needs is missing, no display for a
+    window)."""
+    try:
+        return gym.make(env_id, **kwargs)
+    except gym.error.DependencyNotInstalled as err:
+        raise UsageError(f"env {env_id!r} cannot be made here: "
+                         + " ".join(str(err).split())) from None
+    except RuntimeError as err:          # robot.sim: "the PyBullet window needs a display"
+        raise UsageError(str(err)) from None
+
+
 def read_settings(run_dir, device=None):
     """The run's config.json, checked: a known algorithm, a registered env id (never
     imported: envs.registered_env_id), and a config whose fields and types are the
@@ -102,7 +117,9 @@ def read_progress(run_dir):
         raise UsageError(f"{run_dir} has no validation yet (no {PROGRESS})")
     try:
         _, rows = read_progress_csv(path)
-    except (OSError, ValueError) as err:
+    except OSError as err:
+        raise UsageError(f"cannot read {path}: {err.strerror or err}") from None
+    except ValueError as err:                # it names the file and the line
         raise UsageError(f"cannot read {err}") from None
     if not rows:
         raise UsageError(f"{run_dir} has no validation yet ({PROGRESS} has no rows)")

@@ -88,7 +88,7 @@ def check_env_id(env_id):
         laelaps = ", ".join(envs.ENV_IDS)
         raise UsageError(f"unknown env id {env_id!r}; Laelaps ids: {laelaps} "
                          "(or any registered gymnasium id with a Box action space)") from None
-    env = gym.make(spec.id)
+    env = run_folder.make_env(spec.id)
     box = isinstance(env.action_space, gym.spaces.Box)
     env.close()
     if not box:

@@ -4,11 +4,13 @@ import json
 import shutil
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
 
 import evaluate
+import train
 from algos import ALGOS
 from envs.laelaps_env import action_to_centres, centres_to_action
 from tests import forked
@@ -211,6 +213,9 @@ UNTRUSTED = [
         k: torch.zeros(3, 3) for k in s["agent"]["pi"]}}}),
      "the checkpoint does not fit this config's networks"),
     (edit_checkpoint(lambda s: without(s, "agent")), "the checkpoint does not fit"),
+    (edit_checkpoint(lambda s: {**s, "agent": {**s["agent"], "pi": {
+        k: torch.full_like(v, float("nan")) for k, v in s["agent"]["pi"].items()}}}),
+     "the weights of its pi are not all finite (nan or inf)"),
 ]
 @pytest.mark.parametrize("change, message", UNTRUSTED)
 def test_a_broken_or_foreign_run_folder_is_one_line(runs, tmp_path, capsys, change, message):
@@ -242,3 +247,23 @@ def test_wilson_interval_of_a_goal_rate_by_hand_and_at_the_edges():
     assert wilson_interval(20, 20)[1] == 1.0 > wilson_interval(20, 20)[0]
     # With 100 episodes the interval is about half as wide as with 20.
     assert np.ptp(wilson_interval(55, 100)) < 0.55 * np.ptp(wilson_interval(11, 20))
+
+
+def needs_a_missing_package():
+    raise gym.error.DependencyNotInstalled("Box9D is not installed, pip install box9d")
+
+
+gym.register("NeedsAMissingPackage-v0", entry_point=needs_a_missing_package)
+
+
+@pytest.mark.parametrize("main, args", [
+    (evaluate.main, ["{sac}", "--env", "NeedsAMissingPackage-v0"]),
+    (train.main, ["--algo", "sac", "--env", "NeedsAMissingPackage-v0", "--out", "{tmp}/r"]),
+])
+def test_an_env_this_machine_cannot_make_is_one_line(folders, capsys, main, args):
+    # gymnasium's own error for an env whose package is missing (Box2D's, MuJoCo's): a
+    # usage error that names the env and the package, not "unexpected ..., a bug".
+    code, err = refused([a.format(**folders) for a in args], capsys, main)
+    assert code == 2 and "env 'NeedsAMissingPackage-v0' cannot be made here: Box9D is not " \
+                         "installed" in err, err
+    assert not (folders["tmp"] / "r").exists()

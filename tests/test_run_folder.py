@@ -355,3 +355,38 @@ def test_a_run_folder_from_before_the_networks_were_renamed_still_resumes(tmp_pa
     new = torch.load(run_dir / CHECKPOINT, weights_only=True)
     assert new["step"] == 60 and set(new["agent"]) == {"pi", "q", "pi_targ", "q_targ", "pi_opt",
                                                        "q_opt"}
+
+
+def without_read_permission():
+    """The command prefix that runs a process as one that permissions stop: as root (which
+    reads everything), with the capabilities that bypass them dropped."""
+    if os.geteuid() != 0:
+        return []
+    if shutil.which("setpriv") is None:
+        pytest.skip("running as root without setpriv: permissions cannot stop a reader here")
+    return ["setpriv", "--bounding-set", "-dac_override,-dac_read_search", "--"]
+
+
+@pytest.mark.parametrize("unreadable, command, message", [
+    ("", ["evaluate.py", "{run}", "--episodes", "1"], "cannot read {run}: Permission denied"),
+    ("checkpoint.pt", ["train.py", "--resume", "{run}", "--steps", "60"],
+     "cannot load checkpoint {run}/checkpoint.pt: [Errno 13] Permission denied"),
+    ("progress.csv", ["figures.py", "{run}", "--summary"],
+     "cannot read {run}/progress.csv: Permission denied"),
+])
+def test_a_folder_or_file_one_may_not_read_is_one_line(tmp_path, unreadable, command, message):
+    # A classmate's run folder handed over without read permission: each command says so in
+    # one line, exit status 2, and changes nothing.
+    run = tmp_path / "run"
+    shutil.copytree(OLD_DDPG_RUN, run)
+    (run / unreadable).chmod(0)
+    try:
+        result = subprocess.run([*without_read_permission(), sys.executable,
+                                 *[str(ROOT / w) if w.endswith(".py") else w.format(run=run)
+                                   for w in command]],
+                                cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    finally:
+        (run / unreadable).chmod(0o755 if unreadable == "" else 0o644)
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error")]
+    assert result.returncode == 2, result.stderr
+    assert len(errors) == 1 and message.format(run=run) in errors[0], result.stderr
