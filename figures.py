@@ -41,6 +41,23 @@ RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
 
 # --- Learning curves and the summary: progress.csv -------------------------------------------
+# Drawn beside Fig. 5a. The authors' own DDPG validation curve, one run on their Gazebo ramp
+# pitched 0.2 rad (11.5 degrees, not the paper's 10), read from results/upward_reward.svg of
+# mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
+# are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
+# (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
+# And the baselines on the validation episodes themselves (seeds 10000-10009), measured by
+# python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy feedback):
+# a curve above the neutral line reacts to what it observes (tests/test_figures.py).
+FIG5A_REFERENCES = {
+    "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
+                   ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
+    "marks": {"paper: SAC at the top after 8K steps": 8000},
+    "levels": {"neutral action, same 10 episodes": 2.855,
+               "hand-made feedback, same 10 episodes": 3.187},
+}
+
+
 def group_by_algo(run_dirs):
     """Runs grouped by algorithm, and by variant: "sac" (the paper's equations, or other
     changes) apart from "sac (authors' code)" (every field of --preset authors)."""
@@ -57,9 +74,9 @@ def group_by_setting(run_dirs):
     for run_dir in run_dirs:
         settings = read_settings(run_dir)
         configs[run_dir] = dict(dataclasses.asdict(settings["config"]), algo=settings["algo"])
-    algos = sorted({c["algo"] for c in configs.values()})
-    if len(algos) > 1:
-        raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(algos)}; "
+    names = sorted({c["algo"] for c in configs.values()})
+    if len(names) > 1:
+        raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(names)}; "
                          "use --fig5a")
     first = next(iter(configs.values()))
     fields = [k for k in first if k != "seed"
@@ -149,23 +166,6 @@ def fig6(run_dir, prefix, env_id, seed):
           f"max |roll| {np.abs(samples['rpy'][:, 0]).max():.3f}, max |yaw| "
           f"{np.abs(samples['rpy'][:, 2]).max():.3f} rad; max |RH torque| "
           f"{np.abs(tau[:, 2 * RH:2 * RH + 2]).max():.1f} Nm")
-
-
-# Drawn beside Fig. 5a. The authors' own DDPG validation curve, one run on their Gazebo ramp
-# pitched 0.2 rad (11.5 degrees, not the paper's 10), read from results/upward_reward.svg of
-# mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
-# are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
-# (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
-# And the baselines on the validation episodes themselves (seeds 10000-10009), measured by
-# python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy feedback):
-# a curve above the neutral line reacts to what it observes (tests/test_evaluate.py).
-FIG5A_REFERENCES = {
-    "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
-                   ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
-    "marks": {"paper: SAC at the top after 8K steps": 8000},
-    "levels": {"neutral action, same 10 episodes": 2.855,
-               "hand-made feedback, same 10 episodes": 3.187},
-}
 
 
 # --- Command line ------------------------------------------------------------------------------

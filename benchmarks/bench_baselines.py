@@ -1,12 +1,20 @@
 """Baselines on every scenario: how often each reaches the goal, and why it stops.
 
-First a random search for the best constant action on the training ramp: the neutral
-action and `--constants` actions drawn uniformly from the 8-D box, each on the same
-`--seeds` search seeds (from 30,000 on). Then the table, on `--seeds` other episode seeds
-(from 50,000 on; training uses neither set): the neutral action, the constant that won
-the search and the hand-made yaw feedback (envs/baselines.py) on every scenario. The
-winner is measured again on seeds it was not chosen on, because the best of 101 scores
-on the same 20 episodes is the luckiest of them, not the best constant.
+First the search for the best constant action on the training ramp, four ways, every
+candidate scored by its goals (then its mean return) on the same `--search-seeds` search
+seeds (from 30,000 on):
+  - random:  the neutral action and `--constants` actions drawn uniformly from the 8-D box;
+  - shared:  every leg at the same centre, a 9 x 9 grid over (x_c, y_c);
+  - pairs:   the front legs at one centre and the hind legs at another, a 5^4 grid,
+             screened on the first 5 search seeds, its 25 best scored on all of them;
+  - cem:     a cross-entropy search in the 8-D box (6 generations of 24, the 6 best set
+             the next generation's mean and spread).
+Then the table, on `--seeds` other episode seeds (from 50,000 on; training uses neither
+set), each goal count with Wilson's 95 % interval: on the training ramp the neutral action,
+each search's winner and the hand-made yaw feedback (envs/baselines.py); on the other
+scenarios the neutral action, the best of the four winners and the feedback. The winners
+are measured again on seeds they were not chosen on, because the best of hundreds of
+scores on the same episodes is the luckiest of them, not the best constant.
 
 With --start-yaw the start heading is set instead of drawn (reset's `start_yaw` option)
 and only the neutral action and the feedback run, on the training ramp or the --env
@@ -18,7 +26,8 @@ PyBullet's default 50 solver iterations instead of the default 2.5 ms and 20: th
 that the faster step leaves the task's outcomes as they are (docs/performance.md).
 
 Usage, from the repository root:
-    python -m benchmarks.bench_baselines [--seeds 20] [--constants 100] [--workers 2]
+    python -m benchmarks.bench_baselines [--seeds 100] [--search-seeds 20] [--constants 100]
+                                         [--search random shared pairs cem] [--workers 2]
                                          [--env ID ...] [--reference-physics]
     python -m benchmarks.bench_baselines --start-yaw 0 0.04 0.08 0.12 [--seeds 20] [--env ID ...]
 """
@@ -32,6 +41,7 @@ import numpy as np
 import envs
 from envs.baselines import POLICIES, constant, random_constants
 from envs.laelaps_env import MAX_YAW
+from evaluate import wilson_interval
 from robot.params import PHYSICS_DT
 
 FIRST_SEED = 50_000          # the table's episodes
@@ -61,13 +71,63 @@ def run_all(pool, tasks):
     return pool.map(episode, tasks, chunksize=4)
 
 
-def search_constants(pool, n_constants, seeds, physics):
-    """Goals reached by the neutral action and each random constant on the training ramp."""
-    candidates = np.vstack([np.zeros((1, 8), np.float32), random_constants(n_constants, SEARCH_SEED)])
-    results = run_all(pool, [("Laelaps-Ramp10-v0", tuple(a), s, physics, None)
+def score(pool, candidates, seeds, physics):
+    """(goals, mean return) of each constant action on the training ramp's `seeds`."""
+    results = run_all(pool, [("Laelaps-Ramp10-v0", tuple(map(float, a)), s, physics, None)
                              for a in candidates for s in seeds])
-    goals = np.array([r[2] == "goal" for r in results]).reshape(len(candidates), len(seeds)).sum(1)
-    return candidates, goals
+    goals = np.array([r[2] == "goal" for r in results]).reshape(len(candidates), len(seeds))
+    returns = np.array([r[0] for r in results]).reshape(len(candidates), len(seeds))
+    return goals.sum(1), returns.mean(1)
+
+
+def ranked(candidates, goals, returns):
+    """Best first: most goals, then the higher mean return; ties keep the candidates' order."""
+    order = np.lexsort((np.arange(len(goals)), -returns, -goals))
+    return np.asarray(candidates)[order], goals[order], returns[order]
+
+
+def search_random(pool, seeds, physics, n_constants):
+    """The neutral action and n_constants actions drawn uniformly from the 8-D box."""
+    candidates = np.vstack([np.zeros((1, 8), np.float32), random_constants(n_constants, SEARCH_SEED)])
+    return ranked(candidates, *score(pool, candidates, seeds, physics))
+
+
+def search_shared(pool, seeds, physics, n_constants):
+    """Every leg at one centre: a grid over (x_c, y_c) in action units."""
+    levels = np.linspace(-1.0, 1.0, 9)
+    candidates = np.array([[x, y] * 4 for x in levels for y in levels], np.float32)
+    return ranked(candidates, *score(pool, candidates, seeds, physics))
+
+
+def search_pairs(pool, seeds, physics, n_constants, screen_seeds=5, kept=25):
+    """Front legs at one centre, hind legs at another: a grid over (x_f, y_f, x_h, y_h),
+    screened on the first seeds, the best scored on all of them."""
+    levels = np.linspace(-1.0, 1.0, 5)
+    grid = np.array(np.meshgrid(levels, levels, levels, levels, indexing="ij")).reshape(4, -1).T
+    candidates = np.array([[xf, yf, xf, yf, xh, yh, xh, yh] for xf, yf, xh, yh in grid], np.float32)
+    screened, _, _ = ranked(candidates, *score(pool, candidates, seeds[:screen_seeds], physics))
+    return ranked(screened[:kept], *score(pool, screened[:kept], seeds, physics))
+
+
+def search_cem(pool, seeds, physics, n_constants, generations=6, population=24, n_elite=6,
+               min_spread=0.2):
+    """Cross-entropy search: draw a generation from N(mean, spread²) clipped to the box, move
+    mean and spread to those of its best; the best candidate ever scored wins. The floor on
+    the spread keeps it searching: 6 elites' spread shrinks faster than their mean moves."""
+    rng = np.random.default_rng(SEARCH_SEED)
+    mean, spread = np.zeros(8), np.full(8, 0.5)
+    tried, goals, returns = [], [], []
+    for _ in range(generations):
+        generation = np.clip(rng.normal(mean, spread, (population, 8)), -1.0, 1.0)
+        g, r = score(pool, generation, seeds, physics)
+        elite, _, _ = ranked(generation, g, r)
+        mean, spread = elite[:n_elite].mean(0), np.maximum(elite[:n_elite].std(0), min_spread)
+        tried.append(generation), goals.append(g), returns.append(r)
+    return ranked(np.vstack(tried).astype(np.float32), np.concatenate(goals), np.concatenate(returns))
+
+
+SEARCHES = {"random": search_random, "shared": search_shared, "pairs": search_pairs,
+            "cem": search_cem}
 
 
 def print_row(env_id, label, runs, n_seeds):
@@ -76,12 +136,14 @@ def print_row(env_id, label, runs, n_seeds):
     reasons = Counter(r[2] for r in runs)
     yaw = [[r[3] for r in runs if (r[2] == "goal") == reached] for reached in (True, False)]
     print(f"| {env_id.removeprefix('Laelaps-').removesuffix('-v0')} | {label} | {ret.mean():.2f} "
-          f"({ret.min():.2f} - {ret.max():.2f}) | {dist.mean():.2f} | {reasons['goal']}/{n_seeds} | "
+          f"({ret.min():.2f} - {ret.max():.2f}) | {dist.mean():.2f} | {reasons['goal']}/{n_seeds} "
+          "({:.2f}-{:.2f}) | ".format(*wilson_interval(reasons["goal"], n_seeds))
           + ", ".join(f"{k} {v}" for k, v in reasons.most_common())
           + " | " + " / ".join(f"{np.mean(y):.3f}" if y else "-" for y in yaw) + " |", flush=True)
 
 
-HEADER = ("| env | policy | return: mean (min - max) | distance [m] | goal | why it ended "
+HEADER = ("| env | policy | return: mean (min - max) | distance [m] | goal (95 % interval) "
+          "| why it ended "
           "| abs yaw after 1 s [rad]: goal / not |\n|---|---|---|---|---|---|---|")
 
 
@@ -96,10 +158,35 @@ def sweep_start_yaw(pool, env_ids, headings, seeds, physics):
                 print_row(f"{yaw:+.2f}", label, runs, len(seeds))
 
 
+def fmt(action):
+    return "[" + " ".join(f"{a:+.2f}" for a in np.asarray(action)) + "]"
+
+
+def search_all(pool, names, seeds, physics, n_constants):
+    """Each search's winner, with what it scored on the search seeds."""
+    winners = {}
+    for name in names:
+        candidates, goals, returns = SEARCHES[name](pool, seeds, physics, n_constants)
+        neutral_rank = [i for i, a in enumerate(candidates) if not np.any(a)]
+        print(f"{name}: {len(candidates)} candidates scored on all {len(seeds)} search seeds; "
+              f"the best {goals[0]}/{len(seeds)} (mean return {returns[0]:.2f}): {fmt(candidates[0])}"
+              + (f"; the neutral action ranks {neutral_rank[0] + 1}" if neutral_rank else ""))
+        print("  goals reached: number of candidates " + ", ".join(
+            f"{k}: {c}" for k, c in enumerate(np.bincount(goals, minlength=len(seeds) + 1)) if c),
+              flush=True)
+        winners[name] = (candidates[0], goals[0], returns[0])
+    return winners
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=20, help="episode seeds per policy")
-    parser.add_argument("--constants", type=int, default=100, help="random constant actions")
+    parser.add_argument("--seeds", type=int, default=100, help="episode seeds of each table row")
+    parser.add_argument("--search-seeds", type=int, default=20,
+                        help="episode seeds each candidate of the search is scored on")
+    parser.add_argument("--constants", type=int, default=100,
+                        help="actions drawn by the random search")
+    parser.add_argument("--search", nargs="+", choices=SEARCHES, default=list(SEARCHES),
+                        help="the searches for the best constant (default: all four)")
     parser.add_argument("--workers", type=int, default=2, help="episodes run in parallel")
     parser.add_argument("--env", nargs="+",
                         help="env ids (default: all; with --start-yaw, the training ramp)")
@@ -109,9 +196,9 @@ def main():
                         help="the authors' 1 ms step with 50 solver iterations")
     args = parser.parse_args()
     args.env = args.env or (["Laelaps-Ramp10-v0"] if args.start_yaw else list(envs.ENV_IDS))
-    for name in ("seeds", "constants", "workers"):
+    for name in ("seeds", "search_seeds", "constants", "workers"):
         if getattr(args, name) < 1:
-            parser.error(f"--{name} must be at least 1")
+            parser.error(f"--{name.replace('_', '-')} must be at least 1")
     unknown = [env_id for env_id in args.env if env_id not in envs.ENV_IDS]
     if unknown:
         parser.error(f"unknown env id {unknown[0]!r}; Laelaps ids: {', '.join(envs.ENV_IDS)}")
@@ -119,25 +206,25 @@ def main():
     if bad_yaw:
         parser.error(f"--start-yaw {bad_yaw[0]} is not below the yaw limit {MAX_YAW} rad")
     seeds = range(FIRST_SEED, FIRST_SEED + args.seeds)
-    search_seeds = range(FIRST_SEARCH_SEED, FIRST_SEARCH_SEED + args.seeds)
+    search_seeds = range(FIRST_SEARCH_SEED, FIRST_SEARCH_SEED + args.search_seeds)
     physics = REFERENCE_PHYSICS if args.reference_physics else {}
 
     with Pool(args.workers) as pool:
         if args.start_yaw:
             sweep_start_yaw(pool, args.env, args.start_yaw, seeds, physics)
             return
-        candidates, goals = search_constants(pool, args.constants, search_seeds, physics)
-        best = candidates[int(np.argmax(goals))]
-        print(f"random search on Laelaps-Ramp10-v0, search seeds {search_seeds.start}-"
-              f"{search_seeds.stop - 1}: neutral {goals[0]}/{args.seeds}; best of the neutral and "
-              f"{args.constants} random constants {goals.max()}/{args.seeds}: "
-              f"{np.array2string(best, precision=2, separator=', ')}")
-        print("goals reached: number of constants " + ", ".join(
-            f"{k}: {c}" for k, c in enumerate(np.bincount(goals[1:], minlength=args.seeds + 1)) if c))
-        print(f"\nthe table: seeds {seeds.start}-{seeds.stop - 1}\n{HEADER}")
-        policies = {"neutral": "neutral", "best constant": tuple(best),
-                    "hand-made feedback": "feedback"}
+        print(f"the search on Laelaps-Ramp10-v0, search seeds {search_seeds.start}-"
+              f"{search_seeds.stop - 1}")
+        winners = search_all(pool, args.search, search_seeds, physics, args.constants)
+        best = max(winners, key=lambda name: winners[name][1:])    # goals, then mean return
+        print(f"\nthe table: seeds {seeds.start}-{seeds.stop - 1}; the best constant is the "
+              f"{best} search's\n{HEADER}")
         for env_id in args.env:
+            policies = {"neutral": "neutral"}
+            for name, (action, _, _) in winners.items():
+                if env_id == "Laelaps-Ramp10-v0" or name == best:
+                    policies[f"best constant ({name}): {fmt(action)}"] = tuple(map(float, action))
+            policies["hand-made feedback"] = "feedback"
             for label, policy in policies.items():
                 runs = run_all(pool, [(env_id, policy, s, physics, None) for s in seeds])
                 print_row(env_id, label, runs, args.seeds)

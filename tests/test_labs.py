@@ -31,6 +31,7 @@ LAB_CHECKS = ({f"python -m labs.check {p.values[0]}" for p in BREAKS}
 FAST = [(r"--steps \d+", "--steps 20 --set eval_every=10 --set eval_episodes=1"),
         (r"--episodes \d+", "--episodes 1"),
         (r"bench_baselines --seeds \d+", "bench_baselines --seeds 1"),
+        (r"--search-seeds \d+", "--search-seeds 1"),
         (r"(--video \S+)", r"\1 --fps 2")]          # 2 frames per simulated second, not 25
 
 
