@@ -1,6 +1,6 @@
 """The baseline policies: what each does with an observation, and that feedback pays.
 
-The full table (20 seeds, every scenario, the best of 100 constants) is a benchmark:
+The full table (100 seeds, every scenario, the best constant of a four-way search) is a benchmark:
 python -m benchmarks.bench_baselines. Here two of its seeds.
 """
 import gymnasium as gym

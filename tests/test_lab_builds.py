@@ -19,7 +19,7 @@ from plots import read_progress
 
 DIAGNOSTICS = Path(__file__).resolve().parents[1] / "docs" / "algorithms" / "diagnostics"
 STEER_SEEDS = range(50_000, 50_020)    # docs/env.md's baseline episodes
-STEER_GOALS = 15                       # neutral: 11 of 20, no constant of 100 more, hand-made 18
+STEER_GOALS = 15         # neutral: 11 of 20; the best searched constant (docs/env.md) 13; hand-made 18
 
 
 @pytest.mark.lab3
@@ -33,7 +33,7 @@ def test_your_steering_law_climbs_the_ramp_more_often_than_any_constant_action()
     goals = sum(episode(env, steer, seed)[2]["reached_goal"] for seed in STEER_SEEDS)
     assert goals >= STEER_GOALS, (
         f"your law reached the top in {goals} of {len(STEER_SEEDS)} episodes; the neutral "
-        f"trot does in 11, none of 100 random constant actions more often, and this check asks for "
+        f"trot does in 11, the best constant of docs/env.md's search in 13, and this check asks for "
         f"{STEER_GOALS}. Each start turns the robot a little (docs/env.md, 'Reset and "
         "randomness'), and a trot that goes straight leaves the corridor: read the yaw, and "
         "lean the robot against it with the legs' depth (y_c)")
