@@ -217,9 +217,10 @@ def finished(tmp_path_factory):
 
 def test_an_output_named_as_a_runs_own_file_is_refused_and_the_run_kept(finished):
     before = {p.name: p.read_bytes() for p in finished.iterdir()}
-    for args in (["--export-policy", finished / CHECKPOINT], ["--fig5a", finished / PROGRESS],
-                 ["--fig4", finished / "config.json"]):
-        result = forked.run("evaluate.py", finished, *args)
+    for script, args in (("evaluate.py", ["--export-policy", finished / CHECKPOINT]),
+                         ("figures.py", ["--fig5a", finished / PROGRESS]),
+                         ("figures.py", ["--fig4", finished / "config.json"])):
+        result = forked.run(script, finished, *args)
         assert result.returncode == 2 and "a file of the run folder" in result.stderr, args
     assert {p.name: p.read_bytes() for p in finished.iterdir()} == before
 
