@@ -22,7 +22,10 @@ from benchmarks import peer_sb3
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
 EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 1,   # experiment -> its runs
-               "fig5a-authors": 3, "ablation": 7}
+               "fig5a-authors": 9, "ablation": 7, "fig4a-authors": 5, "fig4b-authors": 3,
+               "ablation-ddpg": 4, "ablation-ppo": 3}
+# Summaries of a part of an experiment's runs: name -> (experiment, run-name prefix).
+PARTS = {"fig5a-authors-sac": ("fig5a-authors", "sac-")}
 POLICIES = RESULTS / "policies"
 
 
@@ -52,9 +55,16 @@ def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
 
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_the_reports_summary_is_what_evaluate_prints_from_those_runs(experiment, capsys):
+def test_the_reports_summary_is_what_figures_prints_from_those_runs(experiment, capsys):
     figures.summary(runs_of(experiment))
     assert capsys.readouterr().out == quoted_summary(experiment)
+
+
+@pytest.mark.parametrize("name", PARTS)
+def test_a_summary_of_part_of_an_experiment_is_what_figures_prints(name, capsys):
+    experiment, prefix = PARTS[name]
+    figures.summary([run for run in runs_of(experiment) if run.name.startswith(prefix)])
+    assert capsys.readouterr().out == quoted_summary(name)
 
 
 def test_the_peers_summary_is_what_peer_sb3_prints_from_its_runs(capsys):
