@@ -406,37 +406,13 @@ def stop_signal(signum, frame):
     raise KeyboardInterrupt(signal.Signals(signum).name)
 
 
-def main(argv=None):
-    args = parser().parse_args(argv)
-    # Ctrl-C and SIGTERM end a rollout alike, even where a parent shell ignores SIGINT
-    # (a background job's).
+def stoppable(work):
+    """work()'s exit status as a command's: 0, or 2 and one line for bad input
+    (UsageError), or 128 + the signal's number and one line after Ctrl-C or SIGTERM, which
+    end it alike, even where a parent shell ignores SIGINT (a background job's)."""
     previous = {s: signal.signal(s, stop_signal) for s in STOP_SIGNALS}
     try:
-        check_args(args)
-        if args.interactive:
-            interactive(env_for(args, "Laelaps-Ramp10-v0"), args.seed)
-            return 0
-        if args.policy:
-            env_id = env_for(args, "Laelaps-Ramp10-v0")
-            policy = neutral_policy(env_id) if args.policy == "neutral" else yaw_feedback
-            _, frames = evaluate(policy, env_id, args.episodes, args.seed,
-                                 film_of(args, f"{args.policy} ({env_id})"), args.gui)
-            write_film(args, [frames])
-            return 0
-        if args.export_policy:
-            size = export_policy(args.runs[0], args.export_policy)
-            print(f"wrote {args.export_policy} ({size / 1e3:.0f} kB): python evaluate.py "
-                  f"{args.export_policy}")
-            return 0
-        chosen = env_for(args, None) if (args.env or args.scenario) else None
-        policies = [load_policy(run_dir, chosen) for run_dir in args.runs]   # all checked first
-        films = []
-        for run_dir, (policy, settings) in zip(args.runs, policies):
-            print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")
-            label = f"{Path(run_dir).name}: {algos.variant_label(settings['algo'], settings['config'])}"
-            films.append(evaluate(policy, env_for(args, settings["env"]), args.episodes,
-                                  args.seed, film_of(args, label), args.gui)[1])
-        write_film(args, films)
+        work()
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -448,6 +424,42 @@ def main(argv=None):
         for s, handler in previous.items():
             signal.signal(s, handler)
     return 0
+
+
+def main(argv=None):
+    args = parser().parse_args(argv)
+    return stoppable(lambda: roll_out(args))
+
+
+def roll_out(args):
+    """What the command line asks for, checked first (check_args)."""
+    check_args(args)
+    if args.interactive:
+        interactive(env_for(args, "Laelaps-Ramp10-v0"), args.seed)
+        return
+    if args.policy:
+        env_id = env_for(args, "Laelaps-Ramp10-v0")
+        policy = neutral_policy(env_id) if args.policy == "neutral" else yaw_feedback
+        _, frames = evaluate(policy, env_id, args.episodes, args.seed,
+                             film_of(args, f"{args.policy} ({env_id})"), args.gui)
+        write_film(args, [frames])
+        return
+    if args.export_policy:
+        size = export_policy(args.runs[0], args.export_policy)
+        print(f"wrote {args.export_policy} ({size / 1e3:.0f} kB): python evaluate.py "
+              f"{args.export_policy}")
+        return
+    chosen = env_for(args, None) if (args.env or args.scenario) else None
+    policies = [load_policy(run_dir, chosen) for run_dir in args.runs]   # all checked first
+    films = []
+    for run_dir, (policy, settings) in zip(args.runs, policies):
+        print(f"run {run_dir}: {settings['algo']}, trained on {settings['env']}")
+        label = f"{Path(run_dir).name}: {algos.variant_label(settings['algo'], settings['config'])}"
+        films.append(evaluate(policy, env_for(args, settings["env"]), args.episodes,
+                              args.seed, film_of(args, label), args.gui)[1])
+    write_film(args, films)
+
+
 
 
 if __name__ == "__main__":

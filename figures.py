@@ -16,7 +16,6 @@ import argparse
 import dataclasses
 import json
 import os
-import signal
 import sys
 from collections import defaultdict
 from pathlib import Path
@@ -32,9 +31,8 @@ import algos
 import envs
 import plots
 import run_folder
-from algos.plumbing import STOP_SIGNALS
 from evaluate import (env_for, is_laelaps, is_policy_file, load_policy, make_env,
-                      read_run_or_policy, rollout, stop_signal)
+                      read_run_or_policy, rollout, stoppable)
 from run_folder import UsageError, read_settings
 
 RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
@@ -242,37 +240,28 @@ def check_args(args):
 
 def main(argv=None):
     args = parser().parse_args(argv)
-    previous = {s: signal.signal(s, stop_signal) for s in STOP_SIGNALS}
-    try:
-        check_args(args)
-        if args.summary:
-            summary(args.runs)
-        for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
-                                    (args.fig4, group_by_setting, {})):
-            if path:
-                try:
-                    plots.learning_curves(groups(args.runs), path, band=args.band or "range",
-                                          **extra)
-                except ValueError as err:       # the runs share no validation step
-                    raise UsageError(f"{path}: {err}") from None
-                print(f"wrote {path}")
-        if args.fig5b:
-            fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
-            print(f"wrote {args.fig5b}")
-        if args.fig6:
-            fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
-            print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
-    except UsageError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt as stop:
-        name = stop.args[0] if stop.args else "SIGINT"
-        print(f"\ninterrupted ({name}); every file written is whole", file=sys.stderr)
-        return 128 + signal.Signals[name].value
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return 0
+    return stoppable(lambda: draw(args))
+
+
+def draw(args):
+    """Every figure the command line asks for, checked first (check_args)."""
+    check_args(args)
+    if args.summary:
+        summary(args.runs)
+    for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
+                                (args.fig4, group_by_setting, {})):
+        if path:
+            try:
+                plots.learning_curves(groups(args.runs), path, band=args.band or "range", **extra)
+            except ValueError as err:       # the runs share no validation step
+                raise UsageError(f"{path}: {err}") from None
+            print(f"wrote {path}")
+    if args.fig5b:
+        fig5b(args.runs, args.fig5b, env_for(args, "Laelaps-VaryingRamp-v0"), args.seed)
+        print(f"wrote {args.fig5b}")
+    if args.fig6:
+        fig6(args.runs[0], args.fig6, env_for(args, "Laelaps-LongRamp-v0"), args.seed)
+        print(f"wrote {args.fig6}a.png and {args.fig6}b.png")
 
 
 if __name__ == "__main__":
