@@ -323,16 +323,21 @@ def env_for(args, default):
     return env_id
 
 
-def check_args(args):
-    """Every check that needs no rollout, before any: UsageError naming the input."""
+def check_episode_options(args):
+    """The options this command and figures.py share: --native, --seed, --env/--scenario."""
     if args.native and numerics.mode() != "native":
         raise UsageError(numerics.TOO_LATE)
-    if args.episodes <= 0:
-        raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.seed < 0:
         raise UsageError(f"--seed must be non-negative, got {args.seed}")
     if args.env and args.scenario:
         raise UsageError("give --env or --scenario, not both")
+
+
+def check_args(args):
+    """Every check that needs no rollout, before any: UsageError naming the input."""
+    check_episode_options(args)
+    if args.episodes <= 0:
+        raise UsageError(f"--episodes must be positive, got {args.episodes}")
     if args.video:
         video.check_path(args.video)
         if not 1 <= args.fps <= 100:

@@ -31,8 +31,8 @@ import algos
 import envs
 import plots
 import run_folder
-from evaluate import (env_for, is_laelaps, is_policy_file, load_policy, make_env,
-                      read_run_or_policy, rollout, stoppable)
+from evaluate import (check_episode_options, env_for, is_laelaps, is_policy_file, load_policy,
+                      make_env, read_run_or_policy, rollout, stoppable)
 from run_folder import UsageError, read_settings
 
 RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
@@ -201,15 +201,9 @@ def parser():
 
 def check_args(args):
     """Every check that needs no rollout, before any: UsageError naming the input."""
-    if args.native and numerics.mode() != "native":
-        raise UsageError(numerics.TOO_LATE)
-    figures = [name for name in FIGURES if getattr(args, name)]
-    if not figures:
+    check_episode_options(args)
+    if not any(getattr(args, name) for name in FIGURES):
         raise UsageError("give a figure: " + ", ".join(f"--{name}" for name in FIGURES))
-    if args.seed < 0:
-        raise UsageError(f"--seed must be non-negative, got {args.seed}")
-    if args.env and args.scenario:
-        raise UsageError("give --env or --scenario, not both")
     if args.band and not (args.fig5a or args.fig4):
         raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
     if args.fig6 and len(args.runs) != 1:
