@@ -40,13 +40,13 @@ import numerics
 import run_folder
 import runner
 from algos.plumbing import CHECKPOINT, KILL_AT_SAVE, PROGRESS, STOP_SIGNALS
-from run_folder import CONFIG, UsageError
+from run_folder import CONFIG, LEARNING_CURVE, UsageError
 
 ROOT = Path(__file__).resolve().parent
 # What a run folder holds that comes back, in the order it is written on the driver:
 # progress.csv before checkpoint.pt, as the training loop writes them (a row past the
 # checkpoint is dropped by a resume; a checkpoint past the rows would lose them).
-FILES = (CONFIG, PROGRESS, CHECKPOINT, "learning_curve.png")
+FILES = (CONFIG, PROGRESS, CHECKPOINT, LEARNING_CURVE)
 RETRIES = 3              # a task whose worker or node dies is run again up to 3 times
 POLL_S = 1.0             # how often a task asks whether the driver was stopped
 # Not shipped to the workers (Ray itself leaves out .git and __pycache__).

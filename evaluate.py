@@ -161,6 +161,9 @@ def read_policy_file(path):
         if not (isinstance(data, dict) and data.get("kind") == POLICY_FILE):
             raise ValueError("it is not a policy file (python evaluate.py RUN --export-policy "
                              "writes one)")
+        if not isinstance(data.get("policy"), dict):
+            raise ValueError("it holds no weights (its part 'policy' is missing or not a "
+                             "dict of networks)")
         return run_folder.checked_settings(data, device="cpu")
     except Exception as err:     # torch.load of a truncated or forged file raises many kinds
         raise UsageError(f"cannot read policy {path}: {type(err).__name__}: "
@@ -181,6 +184,9 @@ def neutral_policy(env_id):
     env = run_folder.make_env(env_id)      # closed at once: each open env holds its world
     space = env.action_space
     env.close()
+    if not isinstance(space, gym.spaces.Box):
+        raise UsageError(f"--policy neutral: {env_id}'s action space is {space}, not a Box: "
+                         "the neutral action is the middle of a Box")
     middle = ((space.low + space.high) / 2).astype(space.dtype)
     return lambda o: middle
 

@@ -3,6 +3,7 @@
     RUN/config.json      every setting (the one file a resume reads its settings from)
     RUN/progress.csv     one row per validation, steps strictly increasing
     RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/plumbing.py)
+    RUN/learning_curve.png  drawn at the run's end, replaced atomically
     RUN/.lock            held by the process that trains RUN
 
 What each promises (docs/run-folders.md): a folder is never overwritten; one process at a
@@ -32,6 +33,7 @@ from algos.plumbing import (CHECKPOINT, PROGRESS, MiB, load_checkpoint, read_dat
 
 CONFIG = "config.json"
 CONFIG_LIMIT = MiB                # train.py writes about 3 kB
+LEARNING_CURVE = "learning_curve.png"
 LOCK = ".lock"
 NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
 
@@ -173,8 +175,9 @@ def _lock(run_dir):
 
 
 def remove_orphans(run_dir):
-    """Delete the temporary files of writes that a kill cut short (call under the lock)."""
-    for name in (CHECKPOINT, PROGRESS):
+    """Delete the temporary files of writes that a kill cut short (call under the lock):
+    every file of the run is written through a temporary NAME...tmp beside it."""
+    for name in (CONFIG, PROGRESS, CHECKPOINT, LEARNING_CURVE):
         for tmp in Path(run_dir).glob(f"{name}*.tmp"):
             tmp.unlink()
 

@@ -24,7 +24,7 @@ from algos import ALGOS
 from algos.core import Diverged
 from algos.plumbing import (CHECKPOINT, PROGRESS, STOP_SIGNALS, CheckpointError, ProgressLog,
                             load_checkpoint)
-from run_folder import UsageError
+from run_folder import LEARNING_CURVE, UsageError
 
 
 # --- Progress on the terminal ---------------------------------------------------------------------
@@ -125,7 +125,7 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
         rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
         if rows:
             try:
-                plots.learning_curves({algo: [run_dir]}, run_dir / "learning_curve.png",
+                plots.learning_curves({algo: [run_dir]}, run_dir / LEARNING_CURVE,
                                       title=f"{algo} on {env_id}, seed {cfg.seed}")
             except KeyboardInterrupt:       # one more Ctrl-C: no figure, the run is whole
                 pass
@@ -135,7 +135,7 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
     print(f"done: {algo} on {env_id}, seed {cfg.seed}: last validation return "
           f"{rows[-1]['eval_return']:.3f}, best {best['eval_return']:.3f} at step {int(best['step'])}, "
           f"wall time {time.time() - t0:.0f} s\nfiles: {shown}/ (config.json, progress.csv, "
-          f"{CHECKPOINT}, learning_curve.png)")
+          f"{CHECKPOINT}, {LEARNING_CURVE})")
     return 0
 
 

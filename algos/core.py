@@ -77,6 +77,12 @@ class OUNoise:
     def reset(self):
         self.x[:] = self.mu
 
+    def state_dict(self):                # the process's state x: in a checkpoint
+        return {"x": torch.as_tensor(self.x)}
+
+    def load_state_dict(self, state):
+        self.x[:] = state["x"].numpy()
+
     def __call__(self):
         self.x += (self.theta * (self.mu - self.x) * self.dt
                    + self.sigma * np.sqrt(self.dt) * self.rng.standard_normal(self.x.shape))

@@ -243,11 +243,8 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
     env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
     agent = DDPG(obs_dim, act_dim, cfg)
     buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
-    noise = OUNoise(act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, rng)
-    # The OU state is not in the checkpoint: every episode starts it afresh, a resumed
-    # run's first one too.
-    o, ep_ret = run.start(agent=agent, buffer=buf), 0.0                 # plumbing
-    noise.reset()
+    noise = OUNoise(act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, rng)   # at rest
+    o, ep_ret = run.start(agent=agent, buffer=buf, noise=noise)         # plumbing
     with run:                                      # plumbing: a Ctrl-C waits for end_step
         for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
             a = agent.act(o, noise())

@@ -13,6 +13,7 @@ import stat
 import sys
 import tempfile
 import time
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 
@@ -67,8 +68,9 @@ def read_progress_csv(path):
     """(header, rows as dicts of floats) of a progress.csv; ValueError naming a broken line.
 
     An unfinished last line (no newline: a process stopped while writing it) is left
-    out. Anything else that this module cannot have written is refused: a line with the
-    wrong number of fields, a value that is not a number, steps that do not increase.
+    out. Anything else that this module cannot have written is refused: a header without
+    step and eval_return, a line with the wrong number of fields, a value that is not a
+    number, a step that is not a whole number, steps that do not increase from 1.
     """
     text = read_data(path, PROGRESS_LIMIT).decode()
     if not text.endswith("\n"):
@@ -76,14 +78,18 @@ def read_progress_csv(path):
     lines = list(csv.reader(text.splitlines()))
     if not lines:
         return [], []
-    header, rows, last_step = lines[0], [], -math.inf
-    if not header or header[0] != "step":
-        raise ValueError(f"{path}: line 1 is not a progress.csv header: {','.join(header)[:80]!r}")
+    header, rows, last_step = lines[0], [], 0
+    if not header or header[0] != "step" or "eval_return" not in header \
+            or len(set(header)) < len(header):
+        raise ValueError(f"{path}: line 1 is not a progress.csv header (step first, "
+                         f"eval_return, no column twice): {','.join(header)[:80]!r}")
     for number, values in enumerate(lines[1:], start=2):
         try:
             if len(values) != len(header):
                 raise ValueError(f"{len(values)} fields, the header has {len(header)}")
             row = {k: float(v) for k, v in zip(header, values)}
+            if not (math.isfinite(row["step"]) and row["step"] == int(row["step"])):
+                raise ValueError(f"step {row['step']:g} is not a whole number of env steps")
             if not row["step"] > last_step:
                 raise ValueError(f"step {row['step']:g} does not follow step {last_step:g}")
         except ValueError as err:
@@ -126,15 +132,28 @@ class ProgressLog:
         os.replace(tmp, self.path)
 
     def write(self, row: dict):
+        """Append the row (and the header, to a new file). A failed write (a full disk)
+        raises OSError and cuts the file back to what it held: never half a row."""
         self.rows.append(row)
         if self.path is None:
             return
-        new = not self.path.exists()
-        with open(self.path, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(row))
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        text = io.StringIO(newline="")
+        writer = csv.DictWriter(text, fieldnames=list(row))
+        if not self.path.exists():
+            writer.writeheader()
+        writer.writerow(row)
+        data = text.getvalue().encode()
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        try:
+            size = os.lseek(fd, 0, os.SEEK_END)
+            try:
+                while data:
+                    data = data[os.write(fd, data):]
+            except OSError:
+                os.ftruncate(fd, size)
+                raise
+        finally:
+            os.close(fd)
 
 
 def mean_or_nan(values):
@@ -176,6 +195,7 @@ CHECKPOINT = "checkpoint.pt"
 
 
 KILL_AT_SAVE = "LAELAPS_KILL_AT_SAVE"    # tests: the process kills itself at the Nth save
+INTERRUPT_AT_STEP = "LAELAPS_INTERRUPT_AT_STEP"    # tests: a SIGINT to itself after step N
 # tests: at the Nth save, the process sends itself two SIGINTs, the second inside the save
 INTERRUPT_AT_SAVE = "LAELAPS_INTERRUPT_AT_SAVE"
 _saves = 0
@@ -247,6 +267,19 @@ def load_states(state, targets):
                               + " ".join(str(err).split())[:300]) from None
 
 
+@contextmanager
+def checkpoint_fields():
+    """Within it, a field of a loaded checkpoint that is missing or not what this code
+    writes (an edited or foreign file) is a CheckpointError, in one line."""
+    try:
+        yield
+    except CheckpointError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, RuntimeError) as err:
+        raise CheckpointError(f"the checkpoint is not one this code writes ({type(err).__name__}: "
+                              + " ".join(str(err).split())[:200] + ")") from None
+
+
 def renamed(state, names):
     """An agent's state with its parts' old names (names: old -> new) replaced, so that a
     checkpoint or policy file written before a part was renamed loads as it is."""
@@ -277,6 +310,59 @@ def _to_tuple(value):
     if isinstance(value, torch.Tensor):
         return value.numpy()
     return value
+
+
+# --- The episode under way: what a resume replays ----------------------------------------
+class EpisodeRecorder(gym.Wrapper):
+    """The training env, remembering how its current episode began and what was done in it:
+    the reset's seed, or the state of the env's generator before an unseeded reset; the
+    actions since; the latest observation and the return so far. A checkpoint keeps that
+    record (record()), and a resume replays it (replay()) to reach the state the stopped
+    run was in, in the middle of an episode, without saving the simulator itself."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.began, self.actions, self.obs, self.ret = None, [], None, 0.0
+
+    def reset(self, *, seed=None, options=None):
+        rng = None if seed is not None else self.env.np_random.bit_generator.state  # a copy
+        self.began, self.actions = {"seed": seed, "rng": rng}, []
+        self.obs, info = self.env.reset(seed=seed, options=options)
+        self.ret = 0.0
+        return self.obs, info
+
+    def step(self, action):
+        self.obs, r, terminated, truncated, info = self.env.step(action)
+        self.actions.append(np.array(action, copy=True))
+        self.ret = self.ret + r                  # as the loop sums ep_ret: the same float
+        return self.obs, r, terminated, truncated, info
+
+    def record(self):
+        """The episode under way, as plain checkpoint data."""
+        shape = (0, *self.action_space.shape)
+        actions = np.stack(self.actions) if self.actions else np.zeros(shape, self.action_space.dtype)
+        return {**self.began, "actions": torch.as_tensor(actions),
+                "obs": torch.as_tensor(np.asarray(self.obs)), "return": float(self.ret)}
+
+    def replay(self, record):
+        """Begin the recorded episode again and take its actions (no policy, no learning).
+        Returns (observation, return so far, whether both are the recorded ones bit for bit:
+        they are for an env whose reset and step are deterministic given the seed, the
+        generator's state and the actions)."""
+        if record["seed"] is None:
+            self.env.np_random.bit_generator.state = record["rng"]
+        self.reset(seed=record["seed"])
+        for a in record["actions"].numpy():
+            self.step(a)
+        same = (np.array_equal(np.asarray(self.obs), record["obs"].numpy())
+                and float(self.ret) == record["return"])
+        return self.obs, self.ret, same
+
+
+def plain(value):
+    """A number as the Python number it equals (a numpy scalar cannot go into a checkpoint
+    that loads with weights_only)."""
+    return value.item() if isinstance(value, np.generic) else value
 
 
 # --- The training run: what every train() shares ---------------------------------------------
@@ -310,7 +396,7 @@ class TrainingRun:
 
         run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)
         env, agent, buf = run.env, ...(run.obs_dim, run.act_dim, cfg), ...
-        o, ep_ret = run.start(agent=agent, buffer=buf), 0.0    # what a checkpoint holds
+        o, ep_ret = run.start(agent=agent, buffer=buf)       # what a checkpoint holds
         with run:                                              # Ctrl-C waits for a step's end
             for t in range(run.step, cfg.total_steps):
                 a = agent.act(o)
@@ -324,8 +410,12 @@ class TrainingRun:
         return run.finish()
 
     run_dir: where progress.csv and checkpoint.pt go (None: keep nothing on disk).
-    resume: continue from run_dir/checkpoint.pt. A new episode starts, seeded from the
-        step count: the simulator's state within an episode is not saved.
+    resume: continue from run_dir/checkpoint.pt, exactly: the checkpoint holds every
+        part, every random generator (Python's, numpy's, torch's, the algorithm's, the
+        env's and its action space's), the statistics gathered since the last row, and the
+        episode under way, which start() replays (EpisodeRecorder). For an env whose reset
+        and step are deterministic given their seed and actions, the resumed run's rows are
+        those of the run that never stopped, bit for bit (docs/run-folders.md).
     progress: called after every env step with (step, row), row being the latest
         validation's log row or None. If it returns a signal's name ("SIGINT",
         "SIGTERM"), the run stops as that signal would stop it (a Ray task's way to pass
@@ -337,7 +427,7 @@ class TrainingRun:
         self.algo, self.cfg, self.run_dir, self.resumed, self.progress = \
             algo, cfg, run_dir, resume, progress
         self.rng = np.random.default_rng(cfg.seed)
-        self.env, self.test_env = env_fn(), env_fn()
+        self.env, self.test_env = EpisodeRecorder(env_fn()), env_fn()
         self.action_space = self.env.action_space
         if not isinstance(self.action_space, gym.spaces.Box):
             raise ValueError(f"{algo.upper()} needs a Box action space, got {self.action_space}")
@@ -345,27 +435,69 @@ class TrainingRun:
         self.log, self.step, self.episodes, self.elapsed = ProgressLog(run_dir), 0, 0, 0.0
         self.parts, self.stats, self.train_returns = {}, [], []
         self.signals = DeferredInterrupt()
+        self.episode_restarted = False     # a resume from an old checkpoint began a new episode
 
     def start(self, **parts):
-        """Register what a checkpoint holds (name=object with state_dict); on resume, load
-        it all back. Returns the first observation."""
-        self.parts = parts
-        if self.resumed:
-            state = load_checkpoint(Path(self.run_dir) / CHECKPOINT, self.algo)
-            load_states(state, parts)
-            restore_rngs(state["rngs"], self.rng)
-            self.step, self.episodes = state["step"], state["episodes"]
-            self.elapsed = state["elapsed"]
-            self.log.resume_at(self.step)        # rows after the checkpoint are written again
-        self.t0 = time.time()
-        self.last_row_time, self.last_row_step = self.t0, self.step
+        """Register what a checkpoint holds (name=object with state_dict; None: not in this
+        run); on resume, load it all back and replay the episode under way. Returns the
+        observation and the episode's return so far."""
+        self.parts = {name: part for name, part in parts.items() if part is not None}
         if self.progress is not None:            # a command line run: say what is trained
             print(f"{self.algo}: " + ", ".join(f"{name} {count:,}" for name, count
-                                               in parameter_counts(parts).items())
+                                               in parameter_counts(self.parts).items())
                   + " parameters", file=sys.stderr)
-        self.action_space.seed(self.cfg.seed + self.step)   # for a wrapper that samples it
+        o, ep_ret = self._resume() if self.resumed else self._begin()
+        self.t0 = time.time()
+        self.last_row_time, self.last_row_step = self.t0, self.step
+        return o, ep_ret
+
+    def _begin(self):
+        self.action_space.seed(self.cfg.seed)                # for a wrapper that samples it
+        o, _ = self.env.reset(seed=self.cfg.seed)
+        return o, 0.0
+
+    def _resume(self):
+        state = load_checkpoint(Path(self.run_dir) / CHECKPOINT, self.algo)
+        with checkpoint_fields():
+            self.step, self.episodes = int(state["step"]), int(state["episodes"])
+            self.elapsed = float(state["elapsed"])
+        if "episode" not in state:
+            return self._resume_old(state)
+        load_states(state, self.parts)
+        self.log.resume_at(self.step)            # rows after the checkpoint are written again
+        with checkpoint_fields():
+            # The replay first, the generators after it: an env that drew from numpy's or
+            # Python's global generator in the replay has drawn the same numbers before.
+            o, ep_ret, same = self.env.replay(state["episode"])
+            restore_rngs(state["rngs"], self.rng)
+            self.action_space.np_random.bit_generator.state = state["action_space"]
+            self.train_returns = list(state["window"]["train_returns"])
+            self.stats = list(state["window"]["stats"])
+            steps = len(state["episode"]["actions"])
+        print(f"resumed at step {self.step}: the episode under way was replayed ({steps} env "
+              "steps, no learning) and the run continues exactly as if it had never stopped"
+              if same else
+              f"warning: resumed at step {self.step}, but replaying the episode under way did "
+              "not give back its observation and return: this env's reset or step is not "
+              "deterministic given its seed and actions, so the rows from here on may differ "
+              "from a run that never stopped", file=sys.stderr)
+        return o, ep_ret
+
+    def _resume_old(self, state):
+        """A checkpoint written before resumes replayed the episode under way: as resumes
+        went then, a new episode, seeded from the step count (and no OU state, which such
+        checkpoints lack: it starts at rest)."""
+        load_states(state, {k: v for k, v in self.parts.items() if k != "noise"})
+        self.log.resume_at(self.step)
+        with checkpoint_fields():
+            restore_rngs(state["rngs"], self.rng)
+        self.episode_restarted = True
+        print(f"note: {CHECKPOINT} was written before resumes replayed the episode under way: "
+              f"a new episode starts at step {self.step}, and the rows from here on may differ "
+              "from a run that never stopped", file=sys.stderr)
+        self.action_space.seed(self.cfg.seed + self.step)
         o, _ = self.env.reset(seed=self.cfg.seed + self.step)
-        return o
+        return o, 0.0
 
     def __enter__(self):
         """From here a first Ctrl-C or SIGTERM only asks to stop: end_step honours it."""
@@ -394,12 +526,14 @@ class TrainingRun:
         `logged` maps each column to how the updates since the last row are summed up in
         it: "mean", "min" or "max" of the statistic of record() of that name, or
         (statistic, "mean" | "min" | "max")."""
+        if os.environ.get(INTERRUPT_AT_STEP) == str(step):
+            os.kill(os.getpid(), signal.SIGINT)
         self.step, row = step, None
         if step % self.cfg.eval_every == 0 or step == self.cfg.total_steps:
             row = self._validation_row(policy, logged)
             self.log.write(row)
-            self.checkpoint()
             self.train_returns, self.stats = [], []
+            self.checkpoint()
         stop = self.signals
         if self.progress is not None:
             stop.requested = stop.requested or self.progress(step, row)
@@ -438,7 +572,12 @@ class TrainingRun:
             "algo": self.algo, "config": asdict(self.cfg), "step": self.step,
             "episodes": self.episodes, "elapsed": self.elapsed + time.time() - self.t0,
             **{name: part.state_dict() for name, part in self.parts.items()},
-            "rngs": rng_states(self.rng)})
+            "rngs": rng_states(self.rng),
+            "action_space": self.action_space.np_random.bit_generator.state,
+            "episode": self.env.record(),
+            # What the next row sums up: the episodes ended and the updates made since the last.
+            "window": {"train_returns": [plain(r) for r in self.train_returns],
+                       "stats": [{k: plain(v) for k, v in u.items()} for u in self.stats]}})
 
     def finish(self):
         """Close both envs; returns the rows logged."""

@@ -228,9 +228,10 @@ class Rollout:
         return self.n == self.size
 
     def end_episode(self):
-        """Mark the last transition as the end of its episode, keeping `terminated`: a
-        resumed run starts a new episode, and GAE must not carry the new episode's
-        advantages back into the old one (it still bootstraps from the old one's o2)."""
+        """Mark the last transition as the end of its episode, keeping `terminated`: a run
+        resumed from a checkpoint written before resumes replayed the episode under way
+        starts a new episode, and GAE must not carry the new episode's advantages back into
+        the old one (it still bootstraps from the old one's o2)."""
         if self.n:
             self.ended[self.n - 1] = 1.0
 
@@ -361,9 +362,9 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
     agent = PPO(obs_dim, act_dim, cfg)
     rollout = Rollout(obs_dim, act_dim, cfg.rollout_steps,
                       act_dim if cfg.log_prob == "lapan" else None)
-    o, ep_ret = run.start(agent=agent, rollout=rollout), 0.0            # plumbing
-    if run.resumed:                                                     # plumbing
-        rollout.end_episode()              # the partial episode cannot go on after a resume
+    o, ep_ret = run.start(agent=agent, rollout=rollout)                 # plumbing
+    if run.episode_restarted:              # plumbing: an old checkpoint's resume cut the episode
+        rollout.end_episode()
     with run:                                      # plumbing: a Ctrl-C waits for end_step
         for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
             a, logp = agent.act(o)

@@ -354,9 +354,9 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
     env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
     agent = SAC(obs_dim, act_dim, cfg)
     buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
-    # explore="ou": as DDPG, the OU state starts afresh at every episode (not checkpointed).
+    # explore="ou": as DDPG, the OU state starts afresh at every episode.
     noise = OUNoise(act_dim, 0.0, OU_THETA, OU_SIGMA, 1.0, rng) if cfg.explore == "ou" else None
-    o, ep_ret = run.start(agent=agent, buffer=buf), 0.0                 # plumbing
+    o, ep_ret = run.start(agent=agent, buffer=buf, noise=noise)         # plumbing
     with run:                                      # plumbing: a Ctrl-C waits for end_step
         for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
             a = agent.act(o) if noise is None else agent.act(o, noise=noise())

@@ -62,9 +62,8 @@ def test_ray_tasks_give_the_same_run_folders_as_local_workers(ray_and_local):
 
 def test_a_task_killed_mid_run_is_retried_from_its_last_checkpoint(ray_and_local, tmp_path):
     # Each first attempt is SIGKILLed just before its third save (step 30): the checkpoints
-    # of steps 10 and 20 came back. The retry resumes from step 20, with a new episode: its
-    # rows 30 and 40 differ from an uninterrupted run's, rows 10 and 20 are the first
-    # attempt's, and no step is logged twice.
+    # of steps 10 and 20 came back. The retry resumes from step 20, replaying the episode
+    # under way: every row is the uninterrupted run's, and no step is logged twice.
     killed = train(*TWO_SEEDS, "--ray", "--out", tmp_path, env={**os.environ, KILL_AT_SAVE: "3"})
     assert killed.returncode == 0, killed.stderr[-3000:]
     uninterrupted, _ = ray_and_local
@@ -72,8 +71,7 @@ def test_a_task_killed_mid_run_is_retried_from_its_last_checkpoint(ray_and_local
         assert "retried 1 time" in killed.stderr and name in killed.stderr
         got, whole = rows(tmp_path / name), rows(uninterrupted / name)
         assert [r["step"] for r in got] == [10, 20, 30, 40]
-        np.testing.assert_equal(got[:2], whole[:2])
-        assert [r["loss_q"] for r in got[2:]] != [r["loss_q"] for r in whole[2:]]
+        np.testing.assert_equal(got, whole)
         assert torch.load(tmp_path / name / CHECKPOINT, weights_only=True)["step"] == 40
 
 

@@ -119,10 +119,31 @@ def test_resume_keeps_the_partial_rollout(tmp_path):
     assert [r["step"] for r in rows] == [600]
 
 
-def test_a_resume_ends_the_partial_episode_but_still_bootstraps_from_it(tmp_path):
-    # 290 steps: one update at 256, then 34 transitions of an episode cut at its 20th step
-    # (episodes last 30). The resumed run starts a new episode: GAE must see the old one end.
+def test_a_resume_continues_the_partial_episode_in_the_rollout(tmp_path):
+    # 290 steps: one update at 256, then 34 transitions of an episode at its 20th step
+    # (episodes last 30). The resume replays that episode, and the rollout goes on as in a
+    # run that never stopped: transition 33 is no episode's end.
     train(PointToOrigin, PPOConfig(total_steps=290, eval_every=290, epochs=2), run_dir=tmp_path)
+    train(PointToOrigin, PPOConfig(total_steps=300, eval_every=300, epochs=2), run_dir=tmp_path,
+          resume=True)
+    resumed = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["rollout"]
+    (tmp_path / "whole").mkdir()
+    train(PointToOrigin, PPOConfig(total_steps=300, eval_every=300, epochs=2),
+          run_dir=tmp_path / "whole")
+    whole = torch.load(tmp_path / "whole" / "checkpoint.pt", weights_only=True)["rollout"]
+    assert resumed["n"] == whole["n"] == 44 and resumed["ended"][33] == 0.0
+    assert all(torch.equal(resumed[k], whole[k]) for k in Rollout.KEYS)
+
+
+def test_a_resume_from_an_old_checkpoint_ends_the_partial_episode_but_bootstraps_from_it(
+        tmp_path):
+    # A checkpoint written before resumes replayed the episode (no "episode" record): the
+    # resumed run starts a new episode, and GAE must see the old one end.
+    train(PointToOrigin, PPOConfig(total_steps=290, eval_every=290, epochs=2), run_dir=tmp_path)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
+    for key in ("episode", "window", "action_space"):
+        del state[key]
+    torch.save(state, tmp_path / "checkpoint.pt")
     train(PointToOrigin, PPOConfig(total_steps=300, eval_every=300, epochs=2), run_dir=tmp_path,
           resume=True)
     rollout = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["rollout"]
