@@ -139,8 +139,11 @@ def locked(run_dir):
     """
     fd = _lock(run_dir)
     try:
-        os.ftruncate(fd, 0)
-        os.write(fd, f"process {os.getpid()} on {socket.gethostname()}".encode())
+        try:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"process {os.getpid()} on {socket.gethostname()}".encode())
+        except OSError as err:              # a full disk: nothing is trained
+            raise UsageError(f"cannot write {Path(run_dir) / LOCK}: {err.strerror}") from None
         yield
     finally:
         os.close(fd)

@@ -98,6 +98,7 @@ BAD_INPUT = {
         (["--policy", "neutral", "--env", "Nope-v1"], "unknown env id"),
         (["--policy", "neutral", "--env", "Laelaps-Flat-v0", "--scenario", "long"], "not both"),
         (["--policy", "feedback", "--env", "Pendulum-v1"], "not a Laelaps env"),
+        (["--policy", "neutral", "--env", "CartPole-v1"], "action space is Discrete(2), not a Box"),
         (["--policy", "neutral", "--interactive"], "do different things"),
         (["{sac}", "--policy", "neutral"], "--policy takes no run folder"),
     ],
@@ -124,6 +125,7 @@ BAD_INPUT = {
         (["{sac}/checkpoint.pt"], "is not a policy file"),
         (["{module_policy}"], "is not a registered env id"),
         (["{pickled_policy}"], "cannot read policy"),
+        (["{weightless}"], "it holds no weights (its part 'policy' is missing"),
     ],
 }
 
@@ -143,10 +145,11 @@ def folders(runs, policies, tmp_path):
     exported = torch.load(policies["sac"], weights_only=True)
     torch.save({**exported, "env": "hook:Laelaps-Ramp10-v0"}, tmp_path / "module.pt")
     torch.save({**exported, "extra": Path("pickled")}, tmp_path / "pickled.pt")
+    torch.save({k: v for k, v in exported.items() if k != "policy"}, tmp_path / "weightless.pt")
     return {"sac": runs / "sac", "ppo": runs / "ppo", "tmp": tmp_path,
             "planned": fake_run(tmp_path / "planned"), "gif_folder": tmp_path / "v.gif",
             "sac_policy": policies["sac"], "module_policy": tmp_path / "module.pt",
-            "pickled_policy": tmp_path / "pickled.pt"}
+            "pickled_policy": tmp_path / "pickled.pt", "weightless": tmp_path / "weightless.pt"}
 
 
 @pytest.mark.parametrize("algo", ["sac", "ppo"])

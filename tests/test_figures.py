@@ -85,6 +85,10 @@ BROKEN_PROGRESS = [
      "line 3 is broken (step 10 does not follow step 10)"),
     (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0,7\n"),
      "line 2 is broken (3 fields, the header has 2)"),
+    (lambda run: (run / "progress.csv").write_text("step,eval_return\n10,1.0\ninf,2.0\n"),
+     "line 3 is broken (step inf is not a whole number of env steps)"),
+    (lambda run: (run / "progress.csv").write_text("step,eval_length\n10,1.0\n"),
+     "line 1 is not a progress.csv header (step first, eval_return"),
 ]
 
 

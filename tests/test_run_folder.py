@@ -8,6 +8,7 @@ it, and the module must never be imported (its marker file never appears).
 Then, a run is never corrupted and can always be resumed: after a kill at any moment, a
 second process, a signal, a full disk or a diverging training.
 """
+import errno
 import json
 import os
 import resource
@@ -21,9 +22,9 @@ from pathlib import Path
 import pytest
 import torch
 
-from algos.plumbing import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS,
+from algos.plumbing import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS, ProgressLog,
                             read_progress_csv, umask)
-from run_folder import UsageError, check_unlocked, make_folders
+from run_folder import UsageError, check_unlocked, make_folders, remove_orphans
 from tests import forked
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -183,6 +184,36 @@ def test_a_full_disk_stops_with_one_line_and_keeps_no_half_checkpoint(tmp_path):
     assert result.returncode == 1
     assert "stopped: cannot write" in result.stderr and "Traceback" not in result.stderr
     assert not (run / CHECKPOINT).exists() and not list(run.glob("*.tmp"))
+
+
+def test_a_progress_row_that_cannot_be_written_whole_is_cut_back(tmp_path, monkeypatch):
+    # A full disk in the middle of a row: the first half is written, then ENOSPC. The
+    # file must hold what it held before, never half a row.
+    log = ProgressLog(tmp_path)
+    log.write({"step": 10, "eval_return": 1.5})
+    before = (tmp_path / PROGRESS).read_bytes()
+    real_write = os.write
+
+    def half_then_full(fd, data):
+        real_write(fd, data[:len(data) // 2])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "write", half_then_full)
+    with pytest.raises(OSError, match="No space left"):
+        log.write({"step": 20, "eval_return": 2.5})
+    monkeypatch.undo()
+    assert (tmp_path / PROGRESS).read_bytes() == before
+
+
+def test_every_temporary_file_a_kill_can_leave_is_removed(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    for name in ("config.json.tmp", "progress.csvab12.tmp", "checkpoint.ptxy.tmp",
+                 "learning_curve.png.tmp"):
+        (run / name).write_text("half")
+    (run / "notes.tmp").write_text("a file of the user's")
+    remove_orphans(run)
+    assert [p.name for p in run.iterdir()] == ["notes.tmp"]
 
 
 def test_a_diverging_run_stops_with_one_line(tmp_path):

@@ -2,17 +2,20 @@
 import importlib.util
 import json
 import os
+import re
+import resource
 import signal
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
 import numerics
 from algos import ddpg, ppo, sac
-from algos.plumbing import KILL_AT_SAVE
+from algos.plumbing import INTERRUPT_AT_STEP, KILL_AT_SAVE, WALL_CLOCK, MiB, read_progress_csv
 from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
 
@@ -81,19 +84,91 @@ def steps_logged(run_dir):
     return [int(line.split(",")[0]) for line in lines]
 
 
-@pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
-def test_a_kill_between_a_row_and_its_checkpoint_leaves_no_step_twice(tmp_path, algo):
-    # The process kills itself (SIGKILL) just before its third checkpoint save: the row of
-    # step 30 is written, its checkpoint is not; the resume starts from step 20's.
-    out = tmp_path / "run"
-    killed = train("--algo", algo, "--steps", 40, "--out", out, "--set", "eval_every=10",
-                   "--set", "eval_episodes=1", *TINY[algo], env={**os.environ, KILL_AT_SAVE: "3"})
+def rows(run_dir):
+    """progress.csv without the wall-clock columns, the only ones a resumed run may differ in."""
+    return [{k: v for k, v in row.items() if k not in WALL_CLOCK}
+            for row in read_progress_csv(run_dir / "progress.csv")[1]]
+
+
+# --- A stopped run resumes to the run that never stopped ---------------------------------------
+# 50 steps on the training ramp, validations every 10: each variant once without a stop.
+VARIANTS = {"ddpg": ["--algo", "ddpg", *TINY["ddpg"]], "sac": ["--algo", "sac", *TINY["sac"]],
+            "ppo": ["--algo", "ppo", *TINY["ppo"]],
+            "sac-authors": ["--algo", "sac", "--preset", "authors", *TINY["sac"]]}
+EVERY_10 = ["--set", "eval_every=10", "--set", "eval_episodes=1"]
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    def run(variant):
+        out = tmp_path_factory.mktemp("whole") / variant
+        result = train(*VARIANTS[variant], *EVERY_10, "--steps", 50, "--out", out)
+        assert result.returncode == 0, result.stderr
+        return out
+    return {variant: run(variant) for variant in VARIANTS}
+
+
+def replayed(stderr):
+    """The env steps a resume replayed, from its line; None if it printed none."""
+    match = re.search(r"was replayed \((\d+) env steps", stderr)
+    return int(match.group(1)) if match else None
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_ctrl_c_and_a_kill_then_resume_give_the_run_that_never_stopped(tmp_path, variant,
+                                                                       uninterrupted):
+    run = tmp_path / "run"
+    # Ctrl-C (a real SIGINT, sent by the process to itself after step 25): between two
+    # validations, with the statistics of steps 21-25 gathered, in an episode or a rollout.
+    stopped = train(*VARIANTS[variant], *EVERY_10, "--steps", 50, "--out", run,
+                    env={**os.environ, INTERRUPT_AT_STEP: "25"})
+    assert stopped.returncode == 130, stopped.stderr
+    assert torch.load(run / "checkpoint.pt", weights_only=True)["step"] == 25
+    # SIGKILL just before the resumed process's second save: the row of step 40 is written,
+    # its checkpoint is not; the checkpoint of step 30 is kept.
+    killed = train("--resume", run, env={**os.environ, KILL_AT_SAVE: "2"})
     assert killed.returncode == -signal.SIGKILL
-    assert steps_logged(out) == [10, 20, 30]
-    assert torch.load(out / "checkpoint.pt", weights_only=True)["step"] == 20
-    result = train("--resume", out)
-    assert result.returncode == 0, result.stderr
-    assert steps_logged(out) == [10, 20, 30, 40]         # each step once, in order
+    assert steps_logged(run) == [10, 20, 30, 40]
+    resumed = train("--resume", run)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "continues exactly" in killed.stderr and "continues exactly" in resumed.stderr
+    assert replayed(killed.stderr) + replayed(resumed.stderr) > 0    # an episode was under way
+    np.testing.assert_equal(rows(run), rows(uninterrupted[variant]))   # every column; nan == nan
+
+
+def test_a_full_disk_then_resume_gives_the_run_that_never_stopped(tmp_path, uninterrupted):
+    # RLIMIT_FSIZE of 1 MB: the resumed process can write its row of step 30 but not the
+    # checkpoint (about 9 MB), as on a full disk; freed, the next resume goes on from step 20.
+    def small_disk():
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (MiB, MiB))
+
+    run = tmp_path / "run"
+    assert train(*VARIANTS["sac"], *EVERY_10, "--steps", 20, "--out", run).returncode == 0
+    full = subprocess.run([sys.executable, "train.py", "--resume", str(run), "--steps", "50"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300,
+                          preexec_fn=small_disk)        # a real interpreter, limited
+    assert full.returncode == 1, full.stderr
+    assert "is the disk full?" in full.stderr and "the checkpoint of step 20 is kept" in full.stderr
+    assert not list(run.glob("*.tmp"))
+    resumed = train("--resume", run)
+    assert resumed.returncode == 0, resumed.stderr
+    np.testing.assert_equal(rows(run), rows(uninterrupted["sac"]))
+
+
+def test_a_checkpoint_from_before_exact_resumes_resumes_as_then_and_says_so(tmp_path):
+    # Its checkpoint holds no episode record, OU state or statistics since the last row.
+    run = tmp_path / "run"
+    assert train(*VARIANTS["ddpg"], *EVERY_10, "--steps", 20, "--out", run).returncode == 0
+    state = torch.load(run / "checkpoint.pt", weights_only=True)
+    for key in ("episode", "window", "action_space", "noise"):
+        del state[key]
+    torch.save(state, run / "checkpoint.pt")
+    resumed = train("--resume", run, "--steps", 30)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "a new episode starts at step 20, and the rows from here on may differ" \
+        in resumed.stderr
+    assert steps_logged(run) == [10, 20, 30]
 
 
 def test_several_seeds_run_in_parallel_each_in_its_own_folder(tmp_path):
