@@ -1,6 +1,7 @@
 """The paper's figures and the summary of training runs, each from real run folders.
 
     python figures.py RUNS --summary                    # first step at the top, best, last
+    python figures.py RUNS --compare                    # statistics and verdicts over seeds
     python figures.py RUNS --fig5a fig5a.png            # learning curves: mean, band (--band)
     python figures.py runs/fig4a/* --fig4 fig4a.png     # one curve per value of a --sweep
     python figures.py RUNS --fig5b fig5b.png            # CoM paths on the varying ramp
@@ -14,7 +15,9 @@ they read. Several figures may be drawn by one command.
 """
 import argparse
 import dataclasses
+import itertools
 import json
+import math
 import os
 import sys
 from collections import defaultdict
@@ -31,6 +34,7 @@ import algos
 import envs
 import plots
 import run_folder
+import stats
 from evaluate import (check_episode_options, env_for, is_laelaps, is_policy_file, load_policy,
                       make_env, read_run_or_policy, rollout, stoppable)
 from run_folder import UsageError, read_settings
@@ -130,6 +134,67 @@ def summary(run_dirs, top=3.0):
               + f"; share >= {top}: {share.mean():.2f}")
 
 
+# --- Verdicts over seeds: --compare -------------------------------------------------------
+def comparison_groups(run_dirs):
+    """Runs grouped by algorithm and variant, as Fig. 5a; runs of one algorithm and variant
+    that differ in a config field (a --sweep), by its value, as Fig. 4."""
+    groups = group_by_algo(run_dirs)
+    if len(groups) > 1:
+        return groups
+    try:
+        return group_by_setting(run_dirs)
+    except UsageError:                     # the runs differ in the seed alone: one group
+        return groups
+
+
+def compare(run_dirs, budget=None, start=None, top=3.0):
+    """Per group: each statistic of docs/results/plan.md per seed, its mean with a bootstrap
+    95 % interval over the seeds, and its IQM; per pair of groups: P(X > Y) with its
+    interval, the exact permutation p, the verdict and, where not settled, the seeds that
+    would settle it. budget: the steps every run is judged on (default: the shortest
+    run's); start: where the mean validation return begins (default: a quarter of it)."""
+    groups = {name: [run_folder.read_progress(d) for d in dirs]
+              for name, dirs in comparison_groups(run_dirs).items()}
+    budget = budget or int(min(rows[-1]["step"] for runs in groups.values() for rows in runs))
+    start = budget // 4 if start is None else start
+    per_run = {name: [stats.run_statistics(rows, budget, start, top) for rows in runs]
+               for name, runs in groups.items()}
+    print(f"{len(groups)} group(s): " + ", ".join(f"{name} n = {len(runs)}"
+                                                 for name, runs in groups.items())
+          + f"; every run judged on its first {budget} steps; intervals: 95 % bootstrap over "
+            "seeds")
+    width = max(len(name) for name in groups)
+    for key, title in ((f"mean", f"mean validation return, steps {start}-{budget}"),
+                       ("share", f"share of validations >= {top}, steps up to {budget}")):
+        print(f"\n{title}")
+        for name, runs in per_run.items():
+            x = [r[key] for r in runs]
+            low, high = stats.bootstrap_interval(x)
+            print(f"  {name:{width}s}  {np.mean(x):6.3f} [{low:6.3f}, {high:6.3f}]  IQM "
+                  f"{stats.iqm(x):6.3f}  seeds: " + " ".join(f"{v:.3f}" for v in x))
+        for a, b in itertools.combinations(per_run, 2):
+            x, y = [r[key] for r in per_run[a]], [r[key] for r in per_run[b]]
+            low, high = stats.improvement_interval(x, y)
+            said = stats.verdict(x, y, (a, b))
+            need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
+            print(f"  P({a} > {b}) = {stats.probability_of_improvement(x, y):.2f} "
+                  f"[{low:.2f}, {high:.2f}], permutation p = {stats.permutation_p(x, y):.3f}: "
+                  f"{said}" + (f" (about {need} seeds per group would settle it)" if need else ""))
+    print(f"\nfirst step >= {top} (within {budget} steps)")
+    for name, runs in per_run.items():
+        firsts = [r["first"] for r in runs]
+        reached = [f for f in firsts if math.isfinite(f)]
+        print(f"  {name:{width}s}  reached in {len(reached)}/{len(firsts)}"
+              + (f", median {np.median(firsts):.0f}" if len(reached) * 2 > len(firsts) else "")
+              + "; seeds: " + " ".join(f"{f:.0f}" if math.isfinite(f) else "never" for f in firsts))
+    for a, b in itertools.combinations(per_run, 2):
+        # Earlier is better: P(first of X < first of Y), "never" later than any step.
+        x, y = [-r["first"] for r in per_run[a]], [-r["first"] for r in per_run[b]]
+        low, high = stats.improvement_interval(x, y)
+        print(f"  P({a} there before {b}) = {stats.probability_of_improvement(x, y):.2f} "
+              f"[{low:.2f}, {high:.2f}]")
+
+
 # --- Figs. 5b and 6: rollouts of the final policies -------------------------------------
 def fig5b(run_dirs, path, env_id, seed):
     """CoM path of each run's policy on the varying ramp (or another scenario)."""
@@ -167,8 +232,8 @@ def fig6(run_dir, prefix, env_id, seed):
 
 
 # --- Command line ------------------------------------------------------------------------------
-FIGURES = ("summary", "fig4", "fig5a", "fig5b", "fig6")
-CURVES = ("summary", "fig4", "fig5a")         # what needs run folders' progress.csv
+FIGURES = ("summary", "compare", "fig4", "fig5a", "fig5b", "fig6")
+CURVES = ("summary", "compare", "fig4", "fig5a")   # what needs run folders' progress.csv
 
 
 def parser():
@@ -179,6 +244,15 @@ def parser():
                    help="run folders written by train.py (Figs. 5b and 6: or policy files)")
     p.add_argument("--summary", action="store_true",
                    help="first step at the top, best and last validation return of RUNS")
+    p.add_argument("--compare", action="store_true",
+                   help="statistics over seeds per group of RUNS, with bootstrap intervals, "
+                        "P(X > Y) and verdicts (docs/results/plan.md)")
+    p.add_argument("--budget", type=int, metavar="STEPS",
+                   help="--compare: judge every run on its first STEPS steps (default: the "
+                        "shortest run's length)")
+    p.add_argument("--from", dest="start", type=int, metavar="STEP",
+                   help="--compare: the mean validation return from STEP on (default: a "
+                        "quarter of the budget)")
     p.add_argument("--fig4", metavar="PNG",
                    help="learning curves of RUNS grouped by the config field they differ in")
     p.add_argument("--fig5a", metavar="PNG", help="learning curves of RUNS grouped by algorithm "
@@ -206,6 +280,13 @@ def check_args(args):
         raise UsageError("give a figure: " + ", ".join(f"--{name}" for name in FIGURES))
     if args.band and not (args.fig5a or args.fig4):
         raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
+    for option, value in (("--budget", args.budget), ("--from", args.start)):
+        if value is not None and not args.compare:
+            raise UsageError(f"{option} is an option of --compare: give it")
+        if value is not None and value < (1 if option == "--budget" else 0):
+            raise UsageError(f"{option} must be {'positive' if option == '--budget' else 'non-negative'}")
+    if args.budget and args.start is not None and args.start > args.budget:
+        raise UsageError(f"--from {args.start} lies past --budget {args.budget}")
     if args.fig6 and len(args.runs) != 1:
         raise UsageError("--fig6 takes one run folder")
     outputs = [(option, path) for option, path in (
@@ -242,6 +323,8 @@ def draw(args):
     check_args(args)
     if args.summary:
         summary(args.runs)
+    if args.compare:
+        compare(args.runs, args.budget, args.start)
     for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
                                 (args.fig4, group_by_setting, {})):
         if path:

@@ -28,6 +28,16 @@ def test_summary_reports_each_run_and_each_algorithm(runs):
     assert "sac: reached 3.0 in" in result.stdout and "ppo: reached 3.0 in" in result.stdout
 
 
+def test_compare_prints_statistics_over_seeds_and_a_verdict_per_pair(runs):
+    result = run("figures.py", runs / "sac", runs / "ppo", "--compare", "--budget", 20)
+    assert result.returncode == 0, result.stderr
+    assert "2 group(s): ppo n = 1, sac n = 1; every run judged on its first 20 steps" \
+        in result.stdout
+    assert "mean validation return, steps 5-20" in result.stdout
+    # One seed against one: the permutation test cannot go below 1, nothing is settled.
+    assert "P(ppo > sac) = " in result.stdout and "not settled at n = 1, 1" in result.stdout
+
+
 def test_draws_the_papers_figures_from_runs(runs, tmp_path):
     result = run("figures.py", runs / "sac", runs / "ppo", "--fig5a", tmp_path / "fig5a.png",
                  "--fig5b", tmp_path / "fig5b.png")
@@ -57,7 +67,10 @@ def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
 
 # Bad input: one line on stderr, exit status 2, before any rollout or figure.
 BAD_INPUT = [
-    (["{sac}"], "give a figure: --summary, --fig4, --fig5a, --fig5b, --fig6"),
+    (["{sac}"], "give a figure: --summary, --compare, --fig4, --fig5a, --fig5b, --fig6"),
+    (["{sac}", "--summary", "--budget", "10"], "--budget is an option of --compare"),
+    (["{sac}", "--compare", "--budget", "0"], "--budget must be positive"),
+    (["{sac}", "--compare", "--budget", "10", "--from", "20"], "--from 20 lies past --budget 10"),
     (["nowhere", "--summary"], "is not a run folder"),
     (["{sac}", "{ppo}", "--fig6", "{tmp}/f"], "--fig6 takes one run folder"),
     (["{sac}", "--fig5b", "{tmp}/f.png", "--env", "Pendulum-v1"], "not a Laelaps env"),
