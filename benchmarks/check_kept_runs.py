@@ -1,0 +1,78 @@
+"""Do the kept runs come back? Retrain the first steps of run folders from their config.json
+and compare the rows, every column but the wall clock's, bit for bit.
+
+A run made in portable numerics (config.json's "numerics") must come back on every x86-64
+CPU with AVX2 and FMA; one made natively comes back only on a CPU like the one that made it,
+and is reported as such without retraining. By default one run of each experiment folder
+under docs/results/runs/ (the first seed's), its first 1000 steps: two validation rows.
+
+Usage, from the repository root:
+    python -m benchmarks.check_kept_runs [--steps 1000] [RUN_DIR ...]
+"""
+import argparse
+import dataclasses
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numerics
+
+numerics.configure()                 # before torch loads: portable, as the README's commands
+
+import gymnasium as gym  # noqa: E402
+import torch  # noqa: E402
+
+import envs  # noqa: E402,F401  (registers the Laelaps env ids)
+import run_folder  # noqa: E402
+from algos import ALGOS  # noqa: E402
+from algos.plumbing import WALL_CLOCK  # noqa: E402
+
+KEPT = Path(__file__).resolve().parents[1] / "docs" / "results" / "runs"
+
+
+def default_sample():
+    """The first run folder (by name) of each experiment under docs/results/runs/."""
+    return [sorted(p.parent for p in experiment.glob("*/config.json"))[0]
+            for experiment in sorted(KEPT.iterdir()) if any(experiment.glob("*/config.json"))]
+
+
+def check(run_dir, steps):
+    """(verdict, seconds): "same", "differs at step N (column)" or why it was not retrained."""
+    settings = run_folder.read_settings(run_dir)
+    made = settings.get("numerics", {}).get("mode", "native")
+    if made != "portable":
+        return f"made in {made} numerics on {settings.get('numerics', {}).get('cpu', 'an unrecorded CPU')}: not retrained", 0.0
+    kept = [r for r in run_folder.read_progress(run_dir) if r["step"] <= steps]
+    cfg = dataclasses.replace(settings["config"], total_steps=steps)
+    t0 = time.time()
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = ALGOS[settings["algo"]].train(lambda: gym.make(settings["env"]), cfg, run_dir=tmp)
+    seconds = time.time() - t0
+    if len(rows) != len(kept):
+        return f"differs: {len(rows)} rows against {len(kept)}", seconds
+    for new, old in zip(rows, kept):
+        for column, value in old.items():
+            if column not in WALL_CLOCK and not (value == new[column] or value != value
+                                                 and new[column] != new[column]):
+                return f"differs at step {int(old['step'])} ({column})", seconds
+    return f"same ({len(rows)} rows)", seconds
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="*", type=Path, help="run folders (default: a sample of the "
+                                                      "kept ones)")
+    p.add_argument("--steps", type=int, default=1000, help="steps retrained per run")
+    args = p.parse_args()
+    torch.set_num_threads(1)            # as the runs were made: one thread, portable numerics
+    failed = 0
+    for run_dir in args.runs or default_sample():
+        verdict, seconds = check(run_dir, args.steps)
+        failed += verdict.startswith("differs")
+        print(f"{run_dir}: {verdict}" + (f" in {seconds:.0f} s" if seconds else ""), flush=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
