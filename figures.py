@@ -32,6 +32,7 @@ import numpy as np
 
 import algos
 import envs
+from envs import baselines
 import plots
 import run_folder
 import stats
@@ -43,21 +44,28 @@ RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
 
 # --- Learning curves and the summary: progress.csv -------------------------------------------
-# Drawn beside Fig. 5a. The authors' own DDPG validation curve, one run on their Gazebo ramp
-# pitched 0.2 rad (11.5 degrees, not the paper's 10), read from results/upward_reward.svg of
-# mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md): only its first five points
-# are given as numbers there; after 2500 steps it stays about 2.8-3.2. And the paper's claim
-# (section 4.3): "Using SAC, the robot learned to reach the top of the ramp after 8K steps".
-# And the baselines on the validation episodes themselves (seeds 10000-10009), measured by
-# python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy feedback):
-# a curve above the neutral line reacts to what it observes (tests/test_figures.py).
-FIG5A_REFERENCES = {
-    "references": {"authors' DDPG (their figure, 0.2 rad ramp)":
-                   ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))},
-    "marks": {"paper: SAC at the top after 8K steps": 8000},
-    "levels": {"neutral action, same 10 episodes": 2.855,
-               "hand-made feedback, same 10 episodes": 3.187},
-}
+# Drawn beside Fig. 5a when it shows DDPG: the authors' own DDPG validation curve, one run on
+# their Gazebo ramp pitched 0.2 rad (11.5 degrees, not the paper's 10), read from
+# results/upward_reward.svg of mastns/Laelaps2_DDPG (../shared/reference/laelaps-facts.md):
+# only its first five points are given as numbers there; after 2500 steps it stays about
+# 2.8-3.2. And when it shows SAC past 8K steps, the paper's claim (section 4.3): "Using SAC,
+# the robot learned to reach the top of the ramp after 8K steps". And the baselines'
+# levels on the validation episodes (envs/baselines.py), when the runs validate on them.
+AUTHORS_DDPG = {"authors' DDPG (their figure, 0.2 rad ramp)":
+                ((500, 1000, 1500, 2000, 2500), (0.17, 1.33, 1.92, 2.26, 2.99))}
+SAC_CLAIM = {"paper: SAC at the top after 8K steps": 8000}
+
+
+def fig5a_references(run_dirs):
+    """What Fig. 5a draws beside these runs: the references that concern their algorithms
+    and steps, and the baselines' levels if every run validates on their episodes."""
+    settings = [read_settings(run_dir) for run_dir in run_dirs]
+    algorithms = {s["algo"] for s in settings}
+    last = max(run_folder.read_progress(run_dir)[-1]["step"] for run_dir in run_dirs)
+    levels = [baselines.validation_levels(s["env"], s["config"].eval_episodes) for s in settings]
+    return {"references": AUTHORS_DDPG if "ddpg" in algorithms else {},
+            "marks": SAC_CLAIM if "sac" in algorithms and last >= 8000 else {},
+            "levels": levels[0] if all(levels) else {}}
 
 
 def group_by_algo(run_dirs):
@@ -164,7 +172,7 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
           + f"; every run judged on its first {budget} steps; intervals: 95 % bootstrap over "
             "seeds")
     width = max(len(name) for name in groups)
-    for key, title in ((f"mean", f"mean validation return, steps {start}-{budget}"),
+    for key, title in (("mean", f"mean validation return, steps {start}-{budget}"),
                        ("share", f"share of validations >= {top}, steps up to {budget}")):
         print(f"\n{title}")
         for name, runs in per_run.items():
@@ -325,11 +333,12 @@ def draw(args):
         summary(args.runs)
     if args.compare:
         compare(args.runs, args.budget, args.start)
-    for path, groups, extra in ((args.fig5a, group_by_algo, FIG5A_REFERENCES),
-                                (args.fig4, group_by_setting, {})):
+    for path, groups, extra in ((args.fig5a, group_by_algo, fig5a_references),
+                                (args.fig4, group_by_setting, lambda runs: {})):
         if path:
             try:
-                plots.learning_curves(groups(args.runs), path, band=args.band or "range", **extra)
+                plots.learning_curves(groups(args.runs), path, band=args.band or "range",
+                                      **extra(args.runs))
             except ValueError as err:       # the runs share no validation step
                 raise UsageError(f"{path}: {err}") from None
             print(f"wrote {path}")

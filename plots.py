@@ -1,4 +1,5 @@
-"""The paper's figures, drawn from run folders and rollouts (used by train.py and evaluate.py).
+"""The paper's figures, drawn from run folders and rollouts (used by figures.py, and by the
+runner for each run's learning_curve.png).
 
 Every function takes plain data (rows of progress.csv, arrays from a rollout) and writes
 one PNG, so a figure can be redrawn without retraining.
@@ -121,8 +122,11 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
         ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
     for (label, value), style in zip((levels or {}).items(), ("-.", (0, (1, 3)), "--")):
         ax.axhline(value, color="0.3", linestyle=style, linewidth=1, label=label)
-    _finish(fig, ax, "env steps", "validation return", f"{title} (mean; band: {BANDS[band]})",
-            path)
+    if all(len(run_dirs) == 1 for run_dirs in groups.values()):     # no mean, no band
+        title += " (one run)" if len(groups) == 1 else " (one run each)"
+    else:
+        title += f" (mean; band: {BANDS[band]})"
+    _finish(fig, ax, "env steps", "validation return", title, path)
 
 
 def com_paths(paths, path, terrain=None, title="CoM path"):

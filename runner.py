@@ -18,6 +18,7 @@ import gymnasium as gym
 import torch
 
 import envs  # noqa: F401  (registers the Laelaps env ids)
+from envs import baselines
 import plots
 import run_folder
 from algos import ALGOS
@@ -126,7 +127,9 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
         if rows:
             try:
                 plots.learning_curves({algo: [run_dir]}, run_dir / LEARNING_CURVE,
-                                      title=f"{algo} on {env_id}, seed {cfg.seed}")
+                                      title=f"{algo} on {env_id}, seed {cfg.seed}",
+                                      levels=baselines.validation_levels(env_id,
+                                                                         cfg.eval_episodes))
             except KeyboardInterrupt:       # one more Ctrl-C: no figure, the run is whole
                 pass
     best = max(rows, key=lambda r: r["eval_return"])

@@ -19,6 +19,20 @@ rate term made the trunk roll over more often than it helped).
 """
 import numpy as np
 
+# The baselines' validation returns on the episodes every training run validates on (10
+# episodes, seeds 10,000-10,009 of Laelaps-Ramp10-v0; algos/plumbing.py, VALIDATION_SEED),
+# measured by python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy
+# feedback; tests/test_figures.py measures them again). A learning curve above the neutral
+# line reacts to what the robot observes; one under it has not learnt to use it.
+VALIDATION_LEVELS = {"neutral action, same 10 episodes": 2.855,
+                     "hand-made feedback, same 10 episodes": 3.187}
+
+
+def validation_levels(env_id, episodes):
+    """VALIDATION_LEVELS for runs that validate on those episodes, else none."""
+    return VALIDATION_LEVELS if (env_id, episodes) == ("Laelaps-Ramp10-v0", 10) else {}
+
+
 YAW_GAIN = 25.0        # K: action units per rad of yaw
 LEFT_Y, RIGHT_Y = [1, 5], [3, 7]     # action indices of y_c for LF, LH and for RF, RH
 

@@ -12,9 +12,10 @@ def test_fig5a_baseline_lines_are_what_the_baselines_score_on_the_validation_epi
     from algos.core import validate
     from algos.plumbing import VALIDATION_SEED
     from algos.sac import SACConfig
+    from envs import baselines
     from envs.baselines import neutral, yaw_feedback
     env = gym.make("Laelaps-Ramp10-v0")
-    levels = figures.FIG5A_REFERENCES["levels"]
+    levels = baselines.VALIDATION_LEVELS
     for policy, label in ((neutral, "neutral action"), (yaw_feedback, "hand-made feedback")):
         ret, _ = validate(env, policy, SACConfig().eval_episodes, VALIDATION_SEED)
         assert levels[f"{label}, same 10 episodes"] == pytest.approx(ret, abs=5e-4), label

@@ -49,6 +49,32 @@ def test_fig5a_draws_the_reference_curve_and_the_claim_beside_the_runs(tmp_path,
     assert set(drawn["8K"][:, 0]) == {8000}
 
 
+def test_a_runs_own_curve_shows_the_baselines_and_says_it_is_one_run(tmp_path, monkeypatch):
+    # train.py's learning_curve.png of a run on the validation episodes of the training
+    # ramp: the neutral action's and the feedback's levels beside it, titled as one run.
+    import matplotlib.image
+    import plots
+    from envs import baselines
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "progress.csv").write_text("step,eval_return\n500,1.0\n1000,2.0\n")
+    drawn = {}
+    real_finish = plots._finish
+
+    def finish(fig, ax, xlabel, ylabel, title, path):
+        drawn.update(title=title, lines={line.get_label() for line in ax.get_lines()})
+        real_finish(fig, ax, xlabel, ylabel, title, path)
+
+    monkeypatch.setattr(plots, "_finish", finish)
+    plots.learning_curves({"sac": [run]}, tmp_path / "f.png", title="sac, seed 0",
+                          levels=baselines.validation_levels("Laelaps-Ramp10-v0", 10))
+    assert drawn["title"] == "sac, seed 0 (one run)"
+    assert set(baselines.VALIDATION_LEVELS) <= drawn["lines"]
+    assert matplotlib.image.imread(tmp_path / "f.png").shape[2] in (3, 4)
+    assert baselines.validation_levels("Pendulum-v1", 10) == {}
+    assert baselines.validation_levels("Laelaps-Ramp10-v0", 2) == {}     # other episodes
+
+
 def test_the_default_band_runs_from_the_lowest_to_the_highest_run(tmp_path, monkeypatch):
     # Three seeds near the top of the task (about 3.25): the t band of their mean runs past
     # it (at step 500: 2.73 ± 4.30 · 0.64 / √3, up to 4.33), the range never leaves what
