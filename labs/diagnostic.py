@@ -18,5 +18,6 @@ import plots  # noqa: E402,F401  (for your code)
 def plot_column(run_dirs, column, path):
     """Draw `column` of each run's progress.csv against its `step`, one line per run,
     labelled with the run folder's name; write the figure to the PNG `path` and return
-    it. A run without that column: ValueError naming the column and the run."""
+    the matplotlib Figure (the `fig` of plt.subplots()), whose lines a caller can read.
+    A run without that column: ValueError naming the column and the run."""
     raise NotImplementedError("Lab 4, Build it: write plot_column in labs/diagnostic.py")

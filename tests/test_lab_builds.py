@@ -9,6 +9,7 @@ import math
 from pathlib import Path
 
 import gymnasium as gym
+import matplotlib.figure
 import numpy as np
 import pytest
 
@@ -49,6 +50,9 @@ def test_your_plot_draws_one_labelled_line_per_run_with_the_columns_values(tmp_p
     from labs.diagnostic import plot_column
     fig = plot_column(two_runs(), "q_mean", tmp_path / "q.png")
     assert (tmp_path / "q.png").read_bytes()[:4] == b"\x89PNG", "no PNG written to path"
+    assert isinstance(fig, matplotlib.figure.Figure), (
+        f"plot_column returned {type(fig).__name__}, not the matplotlib Figure it drew: "
+        "return the `fig` of plt.subplots(), so that a caller can look at its lines")
     lines = [line for ax in fig.axes for line in ax.get_lines()]
     assert len(lines) == 2, f"{len(lines)} lines drawn for 2 runs"
     for line, run in zip(lines, two_runs()):
