@@ -25,19 +25,20 @@ import sys
 from importlib.metadata import version
 from pathlib import Path
 
-import numerics
+from services import numerics
 
-# First of all: how torch, MKL and numpy compute is set before they load (numerics.py).
-numerics.configure(native=__name__ == "__main__" and "--native" in sys.argv[1:])
+# First of all: how torch, MKL and numpy compute is set before they load (services/numerics.py).
+numerics.configure_command(__name__)
 
 import gymnasium as gym
 
 import envs  # registers the Laelaps env ids
-import run_folder
-import runner
+from services import run_folder
+from services import runner
 from algos import ALGOS
 from algos.config import check_memory, config_fields
-from run_folder import CONFIG, UsageError
+from services.cli import UsageError, as_command, make_env
+from services.run_folder import CONFIG
 
 DEFAULT_ENV = "Laelaps-Ramp10-v0"
 
@@ -88,7 +89,7 @@ def check_env_id(env_id):
         laelaps = ", ".join(envs.ENV_IDS)
         raise UsageError(f"unknown env id {env_id!r}; Laelaps ids: {laelaps} "
                          "(or any registered gymnasium id with a Box action space)") from None
-    env = run_folder.make_env(spec.id)
+    env = make_env(spec.id)
     box = isinstance(env.action_space, gym.spaces.Box)
     env.close()
     if not box:
@@ -310,7 +311,7 @@ def main(argv=None):
         print(f"error: {err}", file=sys.stderr)
         return 2
     if args.ray and jobs:
-        import cluster               # imports ray: only here
+        from services import cluster               # imports ray: only here
         return cluster.run_all(jobs, args.ray, args.cpus_per_run or 1, resume_command(args, jobs))
     if len(jobs) == 1:
         # The live line only on a terminal: with either stream sent to a file (a log,
@@ -321,4 +322,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    sys.exit(run_folder.as_command(main))
+    sys.exit(as_command(main))

@@ -1,6 +1,7 @@
 """DDPG, SAC and PPO, one self-contained file each, built from the pieces in algos/core.py
 (networks, buffer, soft update, optimizers), with their config checks in algos/config.py
-and a training run's machinery (log, checkpoints, signals, resume) in algos/plumbing.py.
+a training run's files (progress.csv, checkpoints) in algos/run_files.py and its machinery
+(signals, the exact resume, TrainingRun) in algos/training_run.py.
 
 ALGOS maps each name to its Algo: config class, agent class, train function, and the
 fields the authors' code sets differently from the paper's equations (train.py --preset

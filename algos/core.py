@@ -37,13 +37,10 @@ def soft_update(target: nn.Module, source: nn.Module, tau: float):
         p_targ.mul_(1.0 - tau).add_(p, alpha=tau)
 
 
-def grad_norm(module: nn.Module, max_norm=0.0):
-    """The L2 norm of all of module's gradients, as one vector; with max_norm > 0, the
-    gradients are first scaled down to that norm if above it (the norm returned is the
-    one before). Call between backward() and the optimizer's step()."""
+def grad_norm(module: nn.Module):
+    """The L2 norm of all of module's gradients, as one vector: a measurement, which
+    changes nothing. Call between backward() and the optimizer's step()."""
     params = [p for p in module.parameters() if p.grad is not None]
-    if max_norm > 0:
-        return float(nn.utils.clip_grad_norm_(params, max_norm))
     return float(torch.linalg.vector_norm(torch.stack([torch.linalg.vector_norm(p.grad)
                                                        for p in params])))
 
@@ -87,6 +84,27 @@ class OUNoise:
         self.x += (self.theta * (self.mu - self.x) * self.dt
                    + self.sigma * np.sqrt(self.dt) * self.rng.standard_normal(self.x.shape))
         return self.x.copy()
+
+
+# --- An agent's parts in a checkpoint ----------------------------------------------------------
+def renamed(state, names):
+    """An agent's state with its parts' old names (names: old -> new) replaced, so that a
+    checkpoint or policy file written before a part was renamed loads as it is."""
+    return {names.get(key, key): value for key, value in state.items()}
+
+
+def pack(agent, names):
+    """The state dicts of the agent's parts `names` (networks, optimizers), as one dict:
+    what a checkpoint (agent.PARTS) or a policy file (agent.POLICY_PARTS) holds."""
+    return {name: getattr(agent, name).state_dict() for name in names}
+
+
+def unpack(agent, names, state):
+    """Load pack()'s dict back, every part of `names` (a missing one is a KeyError), under
+    the parts' old names too (agent.RENAMED)."""
+    state = renamed(state, getattr(agent, "RENAMED", {}))
+    for name in names:
+        getattr(agent, name).load_state_dict(state[name])
 
 
 class Diverged(ArithmeticError):

@@ -33,8 +33,8 @@ import torch.nn as nn
 
 from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
 from algos.core import (OPTIMIZERS, OUNoise, ReplayBuffer, finite, grad_norm, make_optimizer, mlp,
-                        soft_update, to_env_action)
-from algos.plumbing import TrainingRun, renamed
+                        pack, soft_update, to_env_action, unpack)
+from algos.training_run import TrainingRun
 
 ALGO = "ddpg"
 
@@ -142,6 +142,8 @@ def loss_pi(pi, q, batch):
 
 
 # TD target: y = r + γ (1 − d) Q'(s', μ'(s')),   L_Q = 1/N Σ_i (Q(s_i, a_i) − y_i)²
+# No ½ in front, as Lillicrap et al. write it (SAC's losses carry [18]'s ½): the factor
+# only scales the gradient by 2, which Adam's normalisation all but cancels.
 def loss_q(pi_targ, q, q_targ, batch, gamma):
     with torch.no_grad():                      # trap: the target must not be trained
         y = batch["r"] + gamma * (1 - batch["d"]) * q_targ(batch["o2"], pi_targ(batch["o2"]))
@@ -219,12 +221,10 @@ class DDPG:
     POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
-        return {name: getattr(self, name).state_dict() for name in self.PARTS}
+        return pack(self, self.PARTS)
 
     def load_state_dict(self, state):
-        state = renamed(state, self.RENAMED)
-        for name in self.PARTS:              # every part: a missing one is a KeyError
-            getattr(self, name).load_state_dict(state[name])
+        unpack(self, self.PARTS, state)
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
@@ -236,8 +236,8 @@ LOGGED = {"loss_q": "mean", "loss_pi": "mean", "q_mean": "mean", "q_max": "max",
 def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
     """Train DDPG on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir, resume, progress: as plumbing.TrainingRun, which does the plumbing (validation,
-    log, checkpoints, Ctrl-C). Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
+    run_dir, resume, progress: as training_run.TrainingRun, which does the plumbing (the log,
+    checkpoints, Ctrl-C) and runs the validations. Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
     env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
@@ -254,10 +254,13 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
             buf.store(o, a, r, o2, terminated)
             o, ep_ret = o2, ep_ret + r
             if terminated or truncated:
-                o, ep_ret = run.next_episode(ep_ret), 0.0   # plumbing: logs ep_ret, env.reset()
+                run.episode_done(ep_ret)                            # plumbing: for the log
+                o, ep_ret = env.reset()[0], 0.0
                 noise.reset()
             if buf.n >= cfg.update_after:
                 stats = agent.update(buf.sample(cfg.batch_size, rng))
                 run.record(stats)                                  # plumbing: for the log
-            run.end_step(t + 1, agent.policy, LOGGED)   # plumbing: validate, log, save if due
+            if run.validation_due(t + 1):              # every eval_every steps, and the last
+                run.validate(t + 1, agent.policy, LOGGED)  # a point of Fig. 5a; a checkpoint
+            run.end_step(t + 1)                        # plumbing: progress line, Ctrl-C
     return run.finish()                                                    # plumbing

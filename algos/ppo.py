@@ -34,8 +34,9 @@ import torch
 import torch.nn as nn
 
 from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
-from algos.core import OPTIMIZERS, finite, grad_norm, make_optimizer, mlp, to_env_action
-from algos.plumbing import TrainingRun
+from algos.core import (OPTIMIZERS, finite, grad_norm, make_optimizer, mlp, pack, to_env_action,
+                        unpack)
+from algos.training_run import TrainingRun
 
 ALGO = "ppo"
 
@@ -207,6 +208,57 @@ def explained_variance(values, returns):
 
 
 # --- 4. Update -----------------------------------------------------------------------------------
+# The variants of the authors' code and the options, each a small function chosen once when
+# the agent is built (PPO.__init__), so that update() reads as the algorithm, no branch.
+def normalized(adv):
+    """Advantages scaled to mean 0 and standard deviation 1 (one advantage: left as it is)."""
+    return (adv - adv.mean()) / (adv.std() + 1e-8) if len(adv) > 1 else adv
+
+
+def unchanged(adv):
+    return adv
+
+
+def shuffled(rng, n):
+    """The rollout's indices in a random order, each epoch anew."""
+    return rng.permutation(n)
+
+
+def in_order(rng, n):
+    """The rollout's indices in order (shuffle=False: the authors' code)."""
+    return np.arange(n)
+
+
+def clipped_to(max_norm):
+    """clip_grad_norm_ of a module's gradients to max_norm (max_grad_norm > 0)."""
+    return lambda module: nn.utils.clip_grad_norm_(module.parameters(), max_norm)
+
+
+def no_clip(module):
+    """max_grad_norm = 0, the default: the gradients as computed."""
+
+
+def kl_beyond(limit):
+    """Spinning Up's early stop (target_kl > 0): whether π has moved further than `limit`
+    from π_old on the rollout, where more epochs would only push it out of the clip."""
+    return lambda pi, o, a, logp_old: approx_kl(pi.log_prob(o, a), logp_old) > limit
+
+
+def never(pi, o, a, logp_old):
+    """target_kl = 0, the paper's: every epoch runs."""
+    return False
+
+
+def gradient_step(optimizer, loss, module, clip):
+    """One gradient step on `loss`; returns the gradient's norm, measured before `clip`."""
+    optimizer.zero_grad()
+    loss.backward()
+    norm = grad_norm(module)
+    clip(module)
+    optimizer.step()
+    return norm
+
+
 class Rollout:
     """The last `size` transitions collected with the current policy (discarded after use)."""
 
@@ -256,6 +308,13 @@ class PPO:
                                      final_lr=cfg.final_lr)
         self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
                                     final_lr=cfg.final_lr)
+        # The variants, chosen once (section 4's functions): the paper's unless asked.
+        over = cfg.normalize_over if cfg.normalize_adv else None
+        self.normalize_rollout = normalized if over == "rollout" else unchanged
+        self.normalize_minibatch = normalized if over == "minibatch" else unchanged
+        self.order = shuffled if cfg.shuffle else in_order
+        self.too_far = kl_beyond(1.5 * cfg.target_kl) if cfg.target_kl > 0 else never
+        self.clip = clipped_to(cfg.max_grad_norm) if cfg.max_grad_norm > 0 else no_clip
 
     def update(self, rollout: Rollout, rng: np.random.Generator):
         cfg, dev = self.cfg, self.cfg.device
@@ -264,55 +323,45 @@ class PPO:
         with torch.no_grad():
             v_old, v_next = self.v(o).cpu().numpy(), self.v(tensor(rollout.o2)).cpu().numpy()
         adv = gae(rollout.r, v_old, v_next, rollout.terminated, rollout.ended, cfg.gamma, cfg.lam)
-        adv, ret = tensor(adv), tensor(adv + v_old)
-        if cfg.normalize_adv and cfg.normalize_over == "rollout":     # the authors' code
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+        adv, ret = self.normalize_rollout(tensor(adv)), tensor(adv + v_old)
 
-        losses, norms, last_epoch, epochs_run = [], [], [], 0
+        steps = []              # per minibatch: epoch, losses, gradient norms, log ratio
         for epoch in range(cfg.epochs):
-            # Spinning Up's early stop: once π has moved too far from π_old on this
-            # rollout, the remaining epochs would only push it further out of the clip.
-            if cfg.target_kl > 0 and epoch > 0 and \
-                    approx_kl(self.pi.log_prob(o, a), logp_old) > 1.5 * cfg.target_kl:
+            if epoch > 0 and self.too_far(self.pi, o, a, logp_old):
                 break
-            epochs_run, last_epoch = epochs_run + 1, []
-            order = rng.permutation(rollout.n) if cfg.shuffle else np.arange(rollout.n)
+            order = self.order(rng, rollout.n)
             for start in range(0, rollout.n, cfg.minibatch_size):
                 idx = torch.as_tensor(order[start:start + cfg.minibatch_size])
-                mb_adv = adv[idx]
-                if cfg.normalize_adv and cfg.normalize_over == "minibatch" and len(idx) > 1:
-                    mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
                 logp = self.pi.log_prob(o[idx], a[idx])
-                self.pi_opt.zero_grad()
-                l_pi = loss_pi(logp, logp_old[idx], mb_adv, cfg.clip_eps)
-                l_pi.backward()
-                grad_pi = grad_norm(self.pi, cfg.max_grad_norm)
-                self.pi_opt.step()
-                self.v_opt.zero_grad()
+                l_pi = loss_pi(logp, logp_old[idx], self.normalize_minibatch(adv[idx]),
+                               cfg.clip_eps)
+                grad_pi = gradient_step(self.pi_opt, l_pi, self.pi, self.clip)
                 l_v = loss_v(self.v(o[idx]), ret[idx])
-                l_v.backward()
-                grad_v = grad_norm(self.v, cfg.max_grad_norm)
-                self.v_opt.step()
-                losses.append(torch.stack([l_pi.detach(), l_v.detach()]))
-                norms.append((grad_pi, grad_v))
-                last_epoch.append((logp.detach() - logp_old[idx]))
+                grad_v = gradient_step(self.v_opt, l_v, self.v, self.clip)
+                steps.append((epoch, l_pi.detach(), l_v.detach(), grad_pi, grad_v,
+                              logp.detach() - logp_old[idx]))
         rollout.n = 0                           # on-policy: the rollout is used once
-        # Diagnostics. kl, clip_frac: of the last epoch's minibatches, how far the policy
-        # had moved from π_old (KL estimate E[r − 1 − log r]) and the share of samples
-        # outside the clip range. approx_kl: the same KL after the whole update, on the
-        # whole rollout. explained_variance: how much of the returns' variance V(s)
-        # (before the update) explains; 1 is perfect, 0 no better than a constant.
-        # (With per-dimension log-probabilities, clip_frac counts dimensions, as the clip does.)
-        log_ratio = torch.cat(last_epoch)
-        l_pi_mean, l_v_mean = torch.stack(losses).mean(0).tolist()
+        return self.diagnostics(steps, o, a, logp_old, v_old, ret)
+
+    def diagnostics(self, steps, o, a, logp_old, v_old, ret):
+        """What update() logs. kl, clip_frac: of the last epoch's minibatches, how far the
+        policy had moved from π_old (KL estimate E[r − 1 − log r]) and the share of samples
+        outside the clip range. approx_kl: the same KL after the whole update, on the whole
+        rollout. explained_variance: how much of the returns' variance V(s) (before the
+        update) explains; 1 is perfect, 0 no better than a constant. (With per-dimension
+        log-probabilities, clip_frac counts dimensions, as the clip does.)"""
+        epochs_run = steps[-1][0] + 1
+        log_ratio = torch.cat([step[5] for step in steps if step[0] == epochs_run - 1])
+        l_pi_mean, l_v_mean = torch.stack([torch.stack([step[1], step[2]])
+                                           for step in steps]).mean(0).tolist()
         kl_after = approx_kl(self.pi.log_prob(o, a), logp_old)
         return {"loss_pi": l_pi_mean, "loss_v": l_v_mean,
                 "kl": approx_kl(log_ratio, torch.zeros_like(log_ratio)),
-                "clip_frac": ((log_ratio.exp() - 1).abs() > cfg.clip_eps).float().mean().item(),
+                "clip_frac": ((log_ratio.exp() - 1).abs() > self.cfg.clip_eps).float().mean().item(),
                 "std": self.pi.log_std.exp().mean().item(), "approx_kl": kl_after,
                 "explained_variance": explained_variance(v_old, ret.cpu().numpy()),
-                "epochs": epochs_run, "grad_pi": float(np.mean([n[0] for n in norms])),
-                "grad_v": float(np.mean([n[1] for n in norms]))}
+                "epochs": epochs_run, "grad_pi": float(np.mean([step[3] for step in steps])),
+                "grad_v": float(np.mean([step[4] for step in steps]))}
 
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
@@ -335,11 +384,10 @@ class PPO:
     POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
-        return {name: getattr(self, name).state_dict() for name in self.PARTS}
+        return pack(self, self.PARTS)
 
     def load_state_dict(self, state):
-        for name in self.PARTS:              # every part: a missing one is a KeyError
-            getattr(self, name).load_state_dict(state[name])
+        unpack(self, self.PARTS, state)
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
@@ -353,8 +401,8 @@ LOGGED = {"loss_pi": "mean", "loss_v": "mean", "kl": "mean", "clip_frac": "mean"
 def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
     """Train PPO on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir, resume, progress: as plumbing.TrainingRun, which does the plumbing (validation,
-    log, checkpoints, Ctrl-C). A checkpoint also holds the rollout collected so far, so a
+    run_dir, resume, progress: as training_run.TrainingRun, which does the plumbing (the log,
+    checkpoints, Ctrl-C) and runs the validations. A checkpoint also holds the rollout collected so far, so a
     resumed run goes on with it.
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
@@ -377,9 +425,12 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
             rollout.store(o, a, r, o2, terminated, terminated or truncated, logp)
             o, ep_ret = o2, ep_ret + r
             if terminated or truncated:
-                o, ep_ret = run.next_episode(ep_ret), 0.0   # plumbing: logs ep_ret, env.reset()
+                run.episode_done(ep_ret)                            # plumbing: for the log
+                o, ep_ret = env.reset()[0], 0.0
             if rollout.full():
                 stats = agent.update(rollout, rng)
                 run.record(stats)                                  # plumbing: for the log
-            run.end_step(t + 1, agent.policy, LOGGED)   # plumbing: validate, log, save if due
+            if run.validation_due(t + 1):              # every eval_every steps, and the last
+                run.validate(t + 1, agent.policy, LOGGED)  # a point of Fig. 5a; a checkpoint
+            run.end_step(t + 1)                        # plumbing: progress line, Ctrl-C
     return run.finish()                                                    # plumbing

@@ -54,8 +54,8 @@ import torch.nn as nn
 
 from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
 from algos.core import (OPTIMIZERS, OUNoise, ReplayBuffer, finite, grad_norm, make_optimizer, mlp,
-                        soft_update, to_env_action)
-from algos.plumbing import TrainingRun
+                        pack, soft_update, to_env_action, unpack)
+from algos.training_run import TrainingRun
 
 ALGO = "sac"
 LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0     # keeps σ in a sane range (standard in SAC codes)
@@ -238,6 +238,33 @@ def policy_regularization(mu, log_std, reg):
 
 
 # --- 4. Update -----------------------------------------------------------------------------------
+# The authors' variants, each a function of the same shape as the paper's, chosen once when
+# the agent is built (SAC.__init__), so that update() reads as [18]'s algorithm, no branch.
+def v_target_sample(a_new, logp_new, mu, log_std):
+    """[18]: V's target takes the policy's own sample ã and log π(ã|s), detached (data)."""
+    return a_new.detach(), logp_new.detach()
+
+
+def v_target_sample_gaussian(a_new, logp_new, mu, log_std):
+    """The authors' code (v_target="gaussian"): gaussian_sample's unsquashed ã."""
+    return gaussian_sample(mu.detach(), log_std.detach())
+
+
+def actor_loss_soft(qs, batch, a_new, logp_new, mu, alpha):
+    """[18] eq. 10: loss_pi."""
+    return loss_pi(qs, batch, a_new, logp_new, alpha)
+
+
+def actor_loss_deterministic(qs, batch, a_new, logp_new, mu, alpha):
+    """The authors' code (actor_loss="deterministic"): loss_pi_deterministic, on Q1."""
+    return loss_pi_deterministic(qs[0], batch, mu)
+
+
+def no_penalty(mu, log_std, reg):
+    """policy_reg = 0, the paper's setting: nothing is added (x + 0.0 is x, bit for bit)."""
+    return 0.0
+
+
 class SAC:
     """Networks and optimizers of SAC with a V network, and one training step on a batch."""
 
@@ -258,16 +285,17 @@ class SAC:
                                     final_lr=cfg.final_lr)
         self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
                                     final_lr=cfg.final_lr)
+        # The variants, chosen once (section 4's functions): the paper's unless asked.
+        self.v_sample = v_target_sample if cfg.v_target == "squashed" else v_target_sample_gaussian
+        self.actor_loss = actor_loss_soft if cfg.actor_loss == "soft" else actor_loss_deterministic
+        self.penalty = policy_regularization if cfg.policy_reg > 0 else no_penalty
 
     def update(self, batch):
         cfg = self.cfg
         # One reparameterised sample ã ~ π(·|s) serves all three losses: detached for the
         # V target, with its graph for the policy loss.
         a_new, logp_new, mu, log_std = self.pi.sample(batch["o"])
-        if cfg.v_target == "squashed":
-            a_v, logp_v = a_new.detach(), logp_new.detach()
-        else:                                   # the authors' code
-            a_v, logp_v = gaussian_sample(mu.detach(), log_std.detach())
+        a_v, logp_v = self.v_sample(a_new, logp_new, mu, log_std)
 
         # Critics first. Trap on torch 2.x: building the policy loss through Q, then
         # stepping Q's optimizer, then calling backward on the policy loss fails ("modified
@@ -287,12 +315,8 @@ class SAC:
         for p in self.qs.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
-        if cfg.actor_loss == "soft":
-            l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
-        else:                                   # the authors' code
-            l_pi = loss_pi_deterministic(self.qs[0], batch, mu)
-        if cfg.policy_reg > 0:
-            l_pi = l_pi + policy_regularization(mu, log_std, cfg.policy_reg)
+        l_pi = (self.actor_loss(self.qs, batch, a_new, logp_new, mu, cfg.alpha)
+                + self.penalty(mu, log_std, cfg.policy_reg))
         l_pi.backward()
         grad_pi = grad_norm(self.pi)
         self.pi_opt.step()
@@ -328,11 +352,10 @@ class SAC:
     POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
-        return {name: getattr(self, name).state_dict() for name in self.PARTS}
+        return pack(self, self.PARTS)
 
     def load_state_dict(self, state):
-        for name in self.PARTS:              # every part: a missing one is a KeyError
-            getattr(self, name).load_state_dict(state[name])
+        unpack(self, self.PARTS, state)
 
 
 # --- 6. Train --------------------------------------------------------------------------------------
@@ -347,8 +370,8 @@ LOGGED = {"loss_q": "mean", "loss_v": "mean", "loss_pi": "mean", "entropy": "mea
 def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
     """Train SAC on env_fn() for cfg.total_steps env steps; returns the log rows.
 
-    run_dir, resume, progress: as plumbing.TrainingRun, which does the plumbing (validation,
-    log, checkpoints, Ctrl-C). Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
+    run_dir, resume, progress: as training_run.TrainingRun, which does the plumbing (the log,
+    checkpoints, Ctrl-C) and runs the validations. Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
     env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
@@ -366,11 +389,14 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
             buf.store(o, a, r, o2, terminated)
             o, ep_ret = o2, ep_ret + r
             if terminated or truncated:
-                o, ep_ret = run.next_episode(ep_ret), 0.0   # plumbing: logs ep_ret, env.reset()
+                run.episode_done(ep_ret)                            # plumbing: for the log
+                o, ep_ret = env.reset()[0], 0.0
                 if noise is not None:
                     noise.reset()
             if buf.n >= cfg.update_after:
                 stats = agent.update(buf.sample(cfg.batch_size, rng))
                 run.record(stats)                                  # plumbing: for the log
-            run.end_step(t + 1, agent.policy, LOGGED)   # plumbing: validate, log, save if due
+            if run.validation_due(t + 1):              # every eval_every steps, and the last
+                run.validate(t + 1, agent.policy, LOGGED)  # a point of Fig. 5a; a checkpoint
+            run.end_step(t + 1)                        # plumbing: progress line, Ctrl-C
     return run.finish()                                                    # plumbing

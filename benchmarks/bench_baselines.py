@@ -41,7 +41,7 @@ import numpy as np
 import envs
 from envs.baselines import POLICIES, constant, random_constants
 from envs.laelaps_env import MAX_YAW
-from evaluate import wilson_interval
+from services.stats import wilson_interval
 from robot.params import PHYSICS_DT
 
 FIRST_SEED = 50_000          # the table's episodes

@@ -37,8 +37,8 @@ import pybullet
 import torch
 
 import envs  # noqa: F401  (registers the ids)
-from algos import ALGOS, plumbing
-from run_folder import read_progress
+from algos import ALGOS, training_run
+from services.run_folder import read_progress
 
 ENV_ID = "Laelaps-Ramp10-v0"
 FIG5A = {"ddpg": 20_000, "sac": 20_000, "ppo": 25_000}      # steps per run, 3 seeds each
@@ -91,7 +91,7 @@ def measure(algo, steps):
     torch.set_num_threads(1)
     config_class, agent_class, train, _ = ALGOS[algo]
     timer = Timer()
-    update, validate, step_sim = agent_class.update, plumbing.validate, pybullet.stepSimulation
+    update, validate, step_sim = agent_class.update, training_run.validate, pybullet.stepSimulation
 
     def inside(*args, **kwargs):          # stepSimulation, timed wherever it is called from
         start = time.perf_counter()
@@ -110,13 +110,13 @@ def measure(algo, steps):
 
     cfg = config_class(total_steps=steps, eval_every=steps // 2)
     agent_class.update = lambda self, *a, **k: timer.wrap("update", update)(self, *a, **k)
-    plumbing.validate, pybullet.stepSimulation = counted_validate, inside
+    training_run.validate, pybullet.stepSimulation = counted_validate, inside
     try:
         start = time.perf_counter()
         train(env_fn, cfg)
         wall = time.perf_counter() - start
     finally:
-        agent_class.update, plumbing.validate, pybullet.stepSimulation = update, validate, step_sim
+        agent_class.update, training_run.validate, pybullet.stepSimulation = update, validate, step_sim
     # Updates start after update_after steps (DDPG, SAC) or each full rollout (PPO): count
     # the updates' cost per step from the steps that had them.
     updated_steps = steps - getattr(cfg, "update_after", 0)

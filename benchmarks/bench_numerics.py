@@ -1,4 +1,4 @@
-"""What portable numerics cost against native ones (numerics.py), per algorithm.
+"""What portable numerics cost against native ones (services/numerics.py), per algorithm.
 
 Each mode runs in a fresh interpreter (the settings act only as torch and numpy load),
 the modes alternating round after round on the same machine. Each measures, with
@@ -18,7 +18,7 @@ import statistics
 import subprocess
 import sys
 
-import numerics
+from services import numerics
 
 ALGOS = ("ddpg", "sac", "ppo")
 PARTS = ("update", "sim", "step", "validation")

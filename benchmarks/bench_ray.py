@@ -26,8 +26,8 @@ from pathlib import Path
 
 import ray
 
-import cluster
-import run_folder
+from services import cluster
+from services import run_folder
 from benchmarks.bench_budget import makespan
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -4,7 +4,7 @@ For the side and chase cameras at `--size`, `--fps` frames per simulated second:
 time of one env step (1 s simulated) without frames and with them, interleaved in rounds
 so that the machine's noise hits both alike, the time of one frame (their difference per
 frame), the frames per second of wall time, and the time and size of writing them as a
-GIF with video.py's overlay. The steps play the hand-made feedback from the same seed.
+GIF with services/video.py's overlay. The steps play the hand-made feedback from the same seed.
 
 Usage, from the repository root:
     python -m benchmarks.bench_render [--rounds 3] [--steps 5] [--fps 25] [--size 640 360]
@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the ids)
-import video
+from services import video
 from envs.baselines import yaw_feedback
 
 SEED = 100

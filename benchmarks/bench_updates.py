@@ -56,7 +56,8 @@ def ddpg_floor(buf, rng):
         for _ in range(n):
             b = buf.sample(BATCH, rng)
             with torch.no_grad():
-                y = b["r"] + 0.99 * (1 - b["d"]) * critic_t(torch.cat([b["o2"], actor_t(b["o2"])], -1)).squeeze(-1)
+                q_next = critic_t(torch.cat([b["o2"], actor_t(b["o2"])], -1)).squeeze(-1)
+                y = b["r"] + 0.99 * (1 - b["d"]) * q_next
             l_q = ((critic(torch.cat([b["o"], b["a"]], -1)).squeeze(-1) - y) ** 2).mean()
             opt_q.zero_grad()
             l_q.backward()

@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import numerics
+from services import numerics
 
 numerics.configure()                 # before torch loads: portable, as the README's commands
 
@@ -24,9 +24,9 @@ import gymnasium as gym  # noqa: E402
 import torch  # noqa: E402
 
 import envs  # noqa: E402,F401  (registers the Laelaps env ids)
-import run_folder  # noqa: E402
+from services import run_folder  # noqa: E402
 from algos import ALGOS  # noqa: E402
-from algos.plumbing import WALL_CLOCK  # noqa: E402
+from algos.training_run import WALL_CLOCK
 
 KEPT = Path(__file__).resolve().parents[1] / "docs" / "results" / "runs"
 
@@ -42,7 +42,8 @@ def check(run_dir, steps):
     settings = run_folder.read_settings(run_dir)
     made = settings.get("numerics", {}).get("mode", "native")
     if made != "portable":
-        return f"made in {made} numerics on {settings.get('numerics', {}).get('cpu', 'an unrecorded CPU')}: not retrained", 0.0
+        cpu = settings.get("numerics", {}).get("cpu", "an unrecorded CPU")
+        return f"made in {made} numerics on {cpu}: not retrained", 0.0
     kept = [r for r in run_folder.read_progress(run_dir) if r["step"] <= steps]
     cfg = dataclasses.replace(settings["config"], total_steps=steps)
     t0 = time.time()

@@ -4,7 +4,7 @@ What a user would pick instead of algos/. Each run uses the paper's sizes and bu
 where SB3 can express them, read from this repository's configs (algos/*.py), and is
 validated exactly as ours are: every eval_every env steps, eval_episodes deterministic
 episodes on the episode seeds VALIDATION_SEED + k (algos/core.validate). Each run
-writes RUN/progress.csv (step, eval_return, eval_length, time), which plots.py and the
+writes RUN/progress.csv (step, eval_return, eval_length, time), which services/plots.py and the
 summary below read as they read ours.
 
 Where SB3 differs from the paper, SB3's own way is kept, because that is what its user gets:
@@ -35,10 +35,10 @@ import gymnasium as gym
 import numpy as np
 
 import envs  # noqa: F401  (registers the env ids)
-import figures
-import plots
+from services import summary as summaries
+from services import plots, run_folder
 from algos.core import validate
-from algos.plumbing import VALIDATION_SEED
+from algos.training_run import VALIDATION_SEED
 from algos.ddpg import DDPGConfig
 from algos.ppo import PPOConfig
 from algos.sac import SACConfig
@@ -105,10 +105,10 @@ def train_one(task):
 
 def summary(run_dirs):
     """The columns of figures.py's --summary, for runs that have only a progress.csv."""
-    print(figures.stats_header(24))
+    print(summaries.stats_header(24))
     for run_dir in run_dirs:
-        stats = figures.run_stats(plots.read_progress(run_dir))
-        print(figures.stats_row(Path(run_dir).name, stats, 24))
+        stats = summaries.run_stats(run_folder.read_progress(run_dir))
+        print(summaries.stats_row(Path(run_dir).name, stats, 24))
 
 
 def main():
@@ -150,7 +150,7 @@ def main():
 
     summary(run_dirs)
     if args.ours is not None:
-        ours = figures.group_by_algo(sorted(args.ours.iterdir()))
+        ours = summaries.group_by_algo(sorted(args.ours.iterdir()))
         groups = {f"ours: {algo}": dirs for algo, dirs in ours.items() if algo in args.algo}
         for algo in args.algo:
             groups[f"SB3: {algo}"] = [d for a, _, d, _ in tasks if a == algo]

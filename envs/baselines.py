@@ -20,7 +20,7 @@ rate term made the trunk roll over more often than it helped).
 import numpy as np
 
 # The baselines' validation returns on the episodes every training run validates on (10
-# episodes, seeds 10,000-10,009 of Laelaps-Ramp10-v0; algos/plumbing.py, VALIDATION_SEED),
+# episodes, seeds 10,000-10,009 of Laelaps-Ramp10-v0; algos/training_run.py, VALIDATION_SEED),
 # measured by python evaluate.py --policy neutral --episodes 10 --seed 10000 (and --policy
 # feedback; tests/test_figures.py measures them again). A learning curve above the neutral
 # line reacts to what the robot observes; one under it has not learnt to use it.

@@ -8,8 +8,8 @@ half-width of plots.mean_and_band (Student's t over the runs, the band of
 """
 import sys
 
-import plots
-import run_folder
+from services import plots, run_folder
+from services.cli import UsageError
 
 
 def band_rows(run_dirs):
@@ -27,7 +27,7 @@ def main(run_dirs):
         return 2
     try:
         rows = band_rows(run_dirs)
-    except (run_folder.UsageError, ValueError) as err:      # ValueError: no step in common
+    except (UsageError, ValueError) as err:      # ValueError: no step in common
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"{len(run_dirs)} runs   step   mean ± 95 % half-width   lowest  highest")

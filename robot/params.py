@@ -88,5 +88,5 @@ FOOT_LATERAL_FRICTION = 1.0
 RAMP_FRICTION = 0.8
 CONTACT_STIFFNESS = 3e5      # N/m
 CONTACT_DAMPING = 1e3        # N s/m
-PHYSICS_DT = 0.001           # s, 1 kHz [world]; the simulation's default is robot.sim.DEFAULT_PHYSICS_DT
+PHYSICS_DT = 0.001      # s, 1 kHz [world]; the simulation's default is robot.sim.DEFAULT_PHYSICS_DT
 GRAVITY = 9.81               # m/s^2

@@ -1,4 +1,4 @@
-"""The tests compute in portable numerics, the commands' default (numerics.py), so that a
+"""The tests compute in portable numerics, the commands' default (services/numerics.py), so that a
 number they assert is the same on every CPU; and on one torch thread: the networks here are
 small, where a second thread costs more than it gains, and the suite must leave the
 machine's other core alone.
@@ -8,7 +8,7 @@ whichever worker is free, in the order of the collection (--no-loadscope-reorder
 pyproject.toml). Started last, a file of two minutes leaves one worker running it alone
 at the end; started first, the short files fill in around it.
 """
-import numerics
+from services import numerics
 
 numerics.configure()      # before numpy and torch load: LAELAPS_NUMERICS=native to compare
 
@@ -27,4 +27,4 @@ LONGEST_FIRST = ("test_labs.py",           # 110 s
 
 def pytest_collection_modifyitems(items):
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))   # stable: a file's order stays
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's order stays

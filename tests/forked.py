@@ -23,7 +23,7 @@ import torch._dynamo       # noqa: F401 (imported for the forks)
 
 import evaluate
 import figures
-import numerics
+from services import numerics
 import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -31,7 +31,7 @@ SCRIPTS = {"train.py": train, "evaluate.py": evaluate, "figures.py": figures}
 _SERVER = multiprocessing.get_context("forkserver")
 _SERVER.set_forkserver_preload([__name__])     # the server imports this module, so all the above
 # What acts only as an interpreter starts or as a library loads: PYTHON* variables, and the
-# numerics settings (numerics.py), which the fork server's torch and numpy were loaded with.
+# numerics settings (services/numerics.py), which the fork server's torch and numpy were loaded with.
 _AT_START = tuple(["PYTHON", numerics.VARIABLE, *numerics.PORTABLE])
 _START_ENV = {k: v for k, v in os.environ.items() if k.startswith(_AT_START)}
 

@@ -1,4 +1,4 @@
-"""train.py --ray (cluster.py): runs as Ray tasks, with the run folders' guarantees.
+"""train.py --ray (services/cluster.py): runs as Ray tasks, with the run folders' guarantees.
 
 Real processes and a real local Ray (this machine's cores), as the run-folder tests do:
 the same runs give the same folders as local workers; a task whose worker is killed
@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 import torch
 
-from algos.plumbing import CHECKPOINT, KILL_AT_SAVE, PROGRESS, WALL_CLOCK, read_progress_csv
-from run_folder import CONFIG, check_unlocked
+from algos.run_files import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
+from algos.training_run import WALL_CLOCK
+from services.run_folder import CONFIG, check_unlocked
 from tests.forked import ROOT
 from tests.test_run_folder import LONG_PENDULUM, TINY_SAC, start_training, train, wait_for
 
@@ -96,9 +97,10 @@ def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tm
 
 
 def test_a_ray_task_loads_the_runner_and_no_command_line():
-    # cluster.py trains through runner.py, as train.py does: no import circle, and a Ray
+    # services/cluster.py trains through services/runner.py, as train.py does: no import circle, and a Ray
     # worker never loads train.py or evaluate.py (their argument parsers, git, rollouts).
-    code = ("import sys, numerics; numerics.configure(); import cluster, runner; "
+    code = ("import sys; from services import numerics; numerics.configure(); "
+            "from services import cluster, runner; "
             "print(sorted(m for m in ('train', 'evaluate') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True).stdout

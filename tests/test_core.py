@@ -16,7 +16,8 @@ import torch
 from algos.config import RATE, check_config, config_from_dict, param
 from algos.core import (AdaBound, ReplayBuffer, grad_norm, make_optimizer, mlp, seed_everything,
                         soft_update, to_env_action)
-from algos.plumbing import DeferredInterrupt, TrainingRun, load_checkpoint, save_checkpoint
+from algos.run_files import load_checkpoint, save_checkpoint
+from algos.training_run import DeferredInterrupt, TrainingRun
 from algos import ddpg, sac
 from algos.ddpg import DDPGConfig
 from algos.ppo import PPOConfig
@@ -27,7 +28,7 @@ from tests.toy_env import PointToOrigin
 def test_mlp_has_the_asked_layer_sizes():
     net = mlp([6, 500, 400, 8])
     linears = [m for m in net if isinstance(m, torch.nn.Linear)]
-    assert [(l.in_features, l.out_features) for l in linears] == [(6, 500), (500, 400), (400, 8)]
+    assert [(layer.in_features, layer.out_features) for layer in linears] == [(6, 500), (500, 400), (400, 8)]
 
 
 def test_soft_update_moves_the_target_a_fraction_tau_of_the_way():
@@ -170,9 +171,12 @@ def test_every_run_validates_on_the_same_episodes_whatever_its_seed():
                 _, r, terminated, truncated, _ = run.env.step(np.array([0.5, -0.5], np.float32))
                 ep_ret += r
                 if terminated or truncated:
-                    run.next_episode(ep_ret)
+                    run.episode_done(ep_ret)
+                    run.env.reset()
                     ep_ret = 0.0
-                run.end_step(t + 1, lambda o: np.zeros(2), logged={})
+                if run.validation_due(t + 1):
+                    run.validate(t + 1, lambda o: np.zeros(2), logged={})
+                run.end_step(t + 1)
         rows = run.finish()
         return rows[0]["eval_return"], rows[0]["train_return"]
 
@@ -194,12 +198,23 @@ def test_a_config_from_before_an_option_existed_reads_with_the_options_default()
         config_from_dict(PPOConfig, recorded)
 
 
-def test_grad_norm_is_the_norm_before_the_clip_and_the_clip_holds():
+def test_grad_norm_measures_and_changes_nothing_and_ppos_clip_is_a_step_of_its_own():
+    from algos.ppo import clipped_to, gradient_step, no_clip
     net = torch.nn.Linear(2, 1, bias=False)
     net.weight.grad = torch.tensor([[3.0, 4.0]])
     assert grad_norm(net) == pytest.approx(5.0)
-    assert grad_norm(net, max_norm=1.0) == pytest.approx(5.0)
+    assert net.weight.grad.tolist() == [[3.0, 4.0]]              # a measurement only
+    clipped_to(1.0)(net)
     assert net.weight.grad.norm().item() == pytest.approx(1.0)
+    # One gradient step: the norm logged is the one before the clip.
+    net.weight.data.zero_()
+    opt = torch.optim.SGD(net.parameters(), lr=1.0)
+    loss = (net(torch.tensor([[3.0, 4.0]])) - 1.0).sum() * -1.0   # d loss / d w = (−3, −4)
+    assert gradient_step(opt, loss, net, clipped_to(1.0)) == pytest.approx(5.0)
+    assert net.weight.data[0].tolist() == pytest.approx([0.6, 0.8])     # moved by norm 1
+    loss = (net(torch.tensor([[3.0, 4.0]])) - 1.0).sum() * -1.0
+    assert gradient_step(opt, loss, net, no_clip) == pytest.approx(5.0)
+    assert net.weight.data[0].tolist() == pytest.approx([3.6, 4.8])     # moved by norm 5
 
 
 @pytest.mark.parametrize("module, config", [
@@ -228,14 +243,20 @@ def test_a_time_limit_is_stored_as_not_terminated(monkeypatch, module, config):
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
-def test_every_line_of_train_that_touches_the_run_is_marked_plumbing(algo):
-    # The loop a student reads is the algorithm; the run's machinery (validation, log,
-    # checkpoints, signals, resume) must show itself on the lines that use it.
+def test_every_line_of_train_that_touches_the_run_is_marked_plumbing_but_validation(algo):
+    # The loop a student reads is the algorithm, with its validation and the reset at an
+    # episode's end in view; the run's machinery (log, checkpoints, signals, resume) must
+    # show itself on the lines that use it.
     source = inspect.getsource(importlib.import_module(f"algos.{algo}").train)
     after_docstring = ast.parse(source).body[0].body[1].lineno
-    body = source.splitlines()[after_docstring - 1:]
-    unmarked = [line.strip() for line in body
-                if re.search(r"\brun\b", line.split("#")[0]) and "# plumbing" not in line]
+    body = [line.split("#")[0] for line in source.splitlines()[after_docstring - 1:]
+            if "# plumbing" not in line]
+    assert any("env.reset()" in line for line in body), f"algos/{algo}.py: no reset in view"
+    assert any("run.validation_due(t + 1)" in line for line in body) and \
+        any("run.validate(t + 1, agent.policy" in line for line in body), \
+        f"algos/{algo}.py: validation is not in view"
+    unmarked = [line.strip() for line in body if re.search(r"\brun\b", line)
+                and not re.search(r"\brun\.(validation_due|validate)\(", line)]
     assert not unmarked, f"algos/{algo}.py train(): lines that use the run unmarked: {unmarked}"
 
 

@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from algos import ddpg
-from algos.plumbing import WALL_CLOCK
+from algos.training_run import WALL_CLOCK
 from algos.ddpg import DDPG, DDPGConfig, OUNoise, loss_pi, loss_q, train
 from tests.toy_env import PointToOrigin, after_one_update
 
@@ -34,8 +34,8 @@ def batch():
 def test_critic_loss_is_the_td_error_squared_by_hand():
     # y = r + γ (1 − d) Q'(s', μ'(s')): sample 1: 1 + 0.9 (2 + 2·1) = 4.6; sample 2: 0 (done)
     # Q(s, a): 1 + 1 = 2 and 2 − 2 = 0  →  L = ((2 − 4.6)² + (0 − 0)²) / 2 = 3.38
-    l, _ = loss_q(HalfPolicy(), LinearQ(), LinearQ(), batch(), gamma=0.9)
-    assert l.item() == pytest.approx(3.38)
+    loss, _ = loss_q(HalfPolicy(), LinearQ(), LinearQ(), batch(), gamma=0.9)
+    assert loss.item() == pytest.approx(3.38)
 
 
 def test_actor_loss_is_minus_the_mean_q_of_the_actor_s_action():

@@ -11,6 +11,7 @@ import torch
 
 import evaluate
 import train
+from services.policies import load_policy, rollout, rollout_env
 from algos import ALGOS
 from envs.laelaps_env import action_to_centres, centres_to_action
 from tests import forked
@@ -155,9 +156,9 @@ def folders(runs, policies, tmp_path):
 @pytest.mark.parametrize("algo", ["sac", "ppo"])
 def test_an_exported_policy_is_under_a_megabyte_and_acts_as_its_run(runs, policies, algo):
     assert policies[algo].stat().st_size < 1e6          # SAC's 500-400 network: about 0.85 MB
-    env = evaluate.make_env("Laelaps-Ramp10-v0")
-    from_run, _ = evaluate.rollout(env, evaluate.load_policy(runs / algo)[0], seed=100)
-    from_file, _ = evaluate.rollout(env, evaluate.load_policy(policies[algo])[0], seed=100)
+    env = rollout_env("Laelaps-Ramp10-v0")
+    from_run, _ = rollout(env, load_policy(runs / algo)[0], seed=100)
+    from_file, _ = rollout(env, load_policy(policies[algo])[0], seed=100)
     env.close()
     assert from_file == from_run
 
@@ -242,7 +243,7 @@ def test_slider_values_map_back_to_the_action_that_gives_them():
 
 
 def test_wilson_interval_of_a_goal_rate_by_hand_and_at_the_edges():
-    from evaluate import wilson_interval
+    from services.stats import wilson_interval
     # 11 of 20: centre (0.55 + 1.96²/40) / (1 + 1.96²/20), half-width from the same terms.
     low, high = wilson_interval(11, 20)
     assert (round(low, 3), round(high, 3)) == (0.342, 0.742)

@@ -2,6 +2,8 @@
 import pytest
 
 import figures
+from services.cli import UsageError
+from services.summary import group_by_setting
 from tests.test_evaluate import broken_copy, fake_run, folders, policies, refused, run, runs  # noqa: F401
 
 
@@ -10,7 +12,7 @@ def test_fig5a_baseline_lines_are_what_the_baselines_score_on_the_validation_epi
     # curve under the neutral line has not learnt to use what it observes.
     import gymnasium as gym
     from algos.core import validate
-    from algos.plumbing import VALIDATION_SEED
+    from algos.training_run import VALIDATION_SEED
     from algos.sac import SACConfig
     from envs import baselines
     from envs.baselines import neutral, yaw_feedback
@@ -54,16 +56,16 @@ def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
     a500 = fake_run(tmp_path / "a", inv_alpha=500.0)
     a15 = fake_run(tmp_path / "b", inv_alpha=15.0)
     a15_s1 = fake_run(tmp_path / "c", inv_alpha=15.0, seed=1)
-    groups = figures.group_by_setting([a500, a15, a15_s1])
+    groups = group_by_setting([a500, a15, a15_s1])
     assert groups == {"inv_alpha=15.0": [a15, a15_s1], "inv_alpha=500.0": [a500]}   # numeric order
 
 
 def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
     s0, s1 = fake_run(tmp_path / "s0"), fake_run(tmp_path / "s1", seed=1)
-    with pytest.raises(figures.UsageError, match="nothing but the seed"):
-        figures.group_by_setting([s0, s1])
-    with pytest.raises(figures.UsageError, match="one algorithm, not ddpg, sac"):
-        figures.group_by_setting([s0, fake_run(tmp_path / "d", algo="ddpg")])
+    with pytest.raises(UsageError, match="nothing but the seed"):
+        group_by_setting([s0, s1])
+    with pytest.raises(UsageError, match="one algorithm, not ddpg, sac"):
+        group_by_setting([s0, fake_run(tmp_path / "d", algo="ddpg")])
 
 
 # Bad input: one line on stderr, exit status 2, before any rollout or figure.

@@ -16,11 +16,11 @@ import pytest
 import envs
 from algos.core import episode
 from envs.terrain import BLOCK_LENGTH, SCENARIOS
-from plots import read_progress
+from services.run_folder import read_progress
 
 DIAGNOSTICS = Path(__file__).resolve().parents[1] / "docs" / "algorithms" / "diagnostics"
 STEER_SEEDS = range(50_000, 50_020)    # docs/env.md's baseline episodes
-STEER_GOALS = 15         # neutral: 11 of 20; the best searched constant (docs/env.md) 13; hand-made 18
+STEER_GOALS = 15      # neutral: 11 of 20; the best searched constant (docs/env.md) 13; hand-made 18
 
 
 @pytest.mark.lab3

@@ -7,7 +7,8 @@ written, in a scratch folder. A lab's `python -m pytest ...` names tests of
 this very suite, which run here anyway: the command is checked to select at least one
 (`--collect-only`; pytest exits with 5 when it selects none), not run a second time. The
 same goes for `python -m labs.check N [--build]`: tests/test_lab_exercises.py runs each
-such command, on broken and on whole code, so here it is only checked to be one of those. `text` blocks (the GUI of lab 3, commands that need a
+such command, on broken and on whole code, so here it is only checked to be one of those.
+`text` blocks (the GUI of lab 3, commands that need a
 student's own code) are not run; the logic behind the sliders is tested in
 tests/test_evaluate.py, the student's code by the build checks.
 """

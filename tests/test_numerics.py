@@ -1,4 +1,4 @@
-"""numerics.py: portable numerics give the same bits on every x86-64 CPU with AVX2.
+"""services/numerics.py: portable numerics give the same bits on every x86-64 CPU with AVX2.
 
 The settings act only as numpy and torch load, so what they do is checked in real
 interpreters; the suite itself computes in portable mode (tests/conftest.py).
@@ -11,10 +11,11 @@ from pathlib import Path
 
 import pytest
 
-import numerics
+from services import numerics
 
 ROOT = Path(__file__).resolve().parents[1]
-PROBE = ("import json, numerics, sys; numerics.configure(native='--native' in sys.argv); "
+PROBE = ("import json, sys; from services import numerics; "
+         "numerics.configure(native='--native' in sys.argv); "
          "import numpy, torch; from numpy._core._multiarray_umath import __cpu_features__ as f; "
          "print(json.dumps({**numerics.record(), 'numpy_avx512': f['X86_V4'], "
          "'mkl_cbwr': __import__('os').environ.get('MKL_CBWR')}))")
@@ -60,13 +61,14 @@ def test_configure_after_torch_has_loaded_says_the_process_computes_natively(mon
     for name in numerics.PORTABLE:
         monkeypatch.delenv(name, raising=False)      # as in a process that never configured
     assert numerics.configure() == "native" and numerics.mode() == "native"
-    assert "computes natively; import numerics first" in capsys.readouterr().err
+    assert "computes natively; import services.numerics first" in capsys.readouterr().err
 
 
 # A short SAC run on the toy task and three steps of the training ramp (the planner's
 # arrays, IK, physics), in a new interpreter in portable mode.
 RUN = """
-import json, numerics
+import json
+from services import numerics
 numerics.configure()
 import gymnasium as gym, numpy as np, torch
 import envs

@@ -1,8 +1,8 @@
-"""plots.py: the learning-curve band of section 4.3, over runs aligned on their steps."""
+"""services/plots.py: the learning-curve band of section 4.3, over runs aligned on their steps."""
 import numpy as np
 import pytest
 
-from plots import mean_and_band, t_quantile
+from services.plots import mean_and_band, t_quantile
 
 
 @pytest.mark.parametrize("n_seeds, t", [(2, 12.706), (3, 4.303), (5, 2.776), (10, 2.262),
@@ -35,7 +35,7 @@ def test_runs_with_no_step_in_common_are_refused():
 
 
 def test_fig5a_draws_the_reference_curve_and_the_claim_beside_the_runs(tmp_path, monkeypatch):
-    import plots
+    from services import plots
     run = tmp_path / "run"
     run.mkdir()
     (run / "progress.csv").write_text("step,eval_return\n500,1.0\n1000,2.0\n")
@@ -53,7 +53,7 @@ def test_a_runs_own_curve_shows_the_baselines_and_says_it_is_one_run(tmp_path, m
     # train.py's learning_curve.png of a run on the validation episodes of the training
     # ramp: the neutral action's and the feedback's levels beside it, titled as one run.
     import matplotlib.image
-    import plots
+    from services import plots
     from envs import baselines
     run = tmp_path / "run"
     run.mkdir()
@@ -79,7 +79,7 @@ def test_the_default_band_runs_from_the_lowest_to_the_highest_run(tmp_path, monk
     # Three seeds near the top of the task (about 3.25): the t band of their mean runs past
     # it (at step 500: 2.73 ± 4.30 · 0.64 / √3, up to 4.33), the range never leaves what
     # the runs reached.
-    import plots
+    from services import plots
     runs = []
     for k, values in enumerate(([3.0, 3.2], [3.2, 3.1], [2.0, 3.25])):
         run = tmp_path / f"run{k}"

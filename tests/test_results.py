@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import evaluate
-import figures
-import plots
+from services.summary import summary
+from services.policies import load_policy, rollout, rollout_env
+from services import run_folder
 from benchmarks import peer_sb3
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -47,7 +47,7 @@ def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
     for run in runs:
         assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
         config = json.loads((run / "config.json").read_text())["config"]
-        steps = [int(row["step"]) for row in plots.read_progress(run)]
+        steps = [int(row["step"]) for row in run_folder.read_progress(run)]
         assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
                                    config["eval_every"])), run.name
         assert config["eval_episodes"] == 10, run.name
@@ -56,14 +56,14 @@ def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
 
 @pytest.mark.parametrize("experiment", EXPERIMENTS)
 def test_the_reports_summary_is_what_figures_prints_from_those_runs(experiment, capsys):
-    figures.summary(runs_of(experiment))
+    summary(runs_of(experiment))
     assert capsys.readouterr().out == quoted_summary(experiment)
 
 
 @pytest.mark.parametrize("name", PARTS)
 def test_a_summary_of_part_of_an_experiment_is_what_figures_prints(name, capsys):
     experiment, prefix = PARTS[name]
-    figures.summary([run for run in runs_of(experiment) if run.name.startswith(prefix)])
+    summary([run for run in runs_of(experiment) if run.name.startswith(prefix)])
     assert capsys.readouterr().out == quoted_summary(name)
 
 
@@ -85,9 +85,9 @@ def test_there_is_one_kept_policy_per_fig5a_run():
 @pytest.mark.parametrize("policy", sorted(POLICIES.glob("*.pt")), ids=lambda p: p.stem)
 def test_every_kept_policy_is_small_loads_and_rolls_out_an_episode(policy):
     assert policy.stat().st_size < 1e6
-    act, settings = evaluate.load_policy(policy)
-    env = evaluate.make_env(settings["env"])
-    summary, _ = evaluate.rollout(env, act, seed=100)
+    act, settings = load_policy(policy)
+    env = rollout_env(settings["env"])
+    summary, _ = rollout(env, act, seed=100)
     env.close()
     assert summary["steps"] >= 1 and np.isfinite(summary["return"])
 
@@ -111,7 +111,7 @@ def test_the_two_sacs_table_is_what_their_progress_files_say():
         out = []
         for run in runs_of(experiment):
             if run.name.startswith(prefix):
-                rows = plots.read_progress(run)
+                rows = run_folder.read_progress(run)
                 out.append((sum(r["eval_return"] >= 2.855 for r in rows),
                             round(rows[-1]["entropy"], 2), round(rows[-1]["q_mean"], 2)))
         return out

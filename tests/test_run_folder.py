@@ -22,9 +22,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from algos.plumbing import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS, ProgressLog,
-                            read_progress_csv, umask)
-from run_folder import UsageError, check_unlocked, make_folders, remove_orphans
+from algos.run_files import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS, ProgressLog,
+                             read_progress_csv, umask)
+from services.cli import UsageError
+from services.run_folder import check_unlocked, make_folders, remove_orphans
 from tests import forked
 
 ROOT = Path(__file__).resolve().parents[1]

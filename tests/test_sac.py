@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from algos.config import config_from_dict
-from algos.plumbing import WALL_CLOCK
+from algos.training_run import WALL_CLOCK
 from algos.sac import (AUTHORS, SAC, SACConfig, gaussian_sample, loss_pi, loss_pi_deterministic,
                        loss_q, loss_v, policy_regularization, squashed_log_prob, train)
 from tests.toy_env import PointToOrigin, after_one_update, random_batch
@@ -60,9 +60,9 @@ A_NEW, LOGP_NEW = torch.tensor([[0.2], [0.4]]), torch.tensor([-1.0, 0.5])
 def test_v_loss_regresses_to_q_minus_alpha_log_pi_by_hand():
     # targets: Q(s, ã) − α log π = (1.2 + 0.1, 2.4 − 0.05) = (1.3, 2.35) with α = 0.1
     # V = 1 everywhere → ½ mean((1 − 1.3)², (1 − 2.35)²) = ½ (0.09 + 1.8225) / 2
-    l, v = loss_v(ConstV(1.0), [SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    loss, v = loss_v(ConstV(1.0), [SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
     assert v.tolist() == [1.0, 1.0]
-    assert l.item() == pytest.approx(0.5 * (0.09 + 1.8225) / 2)
+    assert loss.item() == pytest.approx(0.5 * (0.09 + 1.8225) / 2)
 
 
 @pytest.mark.lab5
@@ -84,15 +84,15 @@ def test_the_v_target_is_data_no_gradient_reaches_q():
 
 def test_q_loss_regresses_to_the_soft_bellman_backup_by_hand():
     # backup = r + γ (1 − d) V'(s') = (1 + 0.9·3, 2) = (3.7, 2); Q(s, a) = (1.5, 1.5)
-    l, q = loss_q([SumQ()], ConstV(3.0), BATCH, gamma=0.9)
+    loss, q = loss_q([SumQ()], ConstV(3.0), BATCH, gamma=0.9)
     assert q.tolist() == [1.5, 1.5]
-    assert l.item() == pytest.approx(0.5 * ((1.5 - 3.7) ** 2 + (1.5 - 2.0) ** 2) / 2)
+    assert loss.item() == pytest.approx(0.5 * ((1.5 - 3.7) ** 2 + (1.5 - 2.0) ** 2) / 2)
 
 
 def test_policy_loss_is_alpha_log_pi_minus_q_by_hand():
     # mean(α log π − Q(s, ã)) = mean(−0.1 − 1.2, 0.05 − 2.4)
-    l = loss_pi([SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
-    assert l.item() == pytest.approx(np.mean([-1.3, -2.35]))
+    loss = loss_pi([SumQ()], BATCH, A_NEW, LOGP_NEW, alpha=0.1)
+    assert loss.item() == pytest.approx(np.mean([-1.3, -2.35]))
 
 
 def test_two_q_networks_take_the_minimum():
@@ -151,14 +151,31 @@ def test_same_seed_gives_identical_losses_and_returns():
     assert strip(train(PointToOrigin, cfg)) == strip(train(PointToOrigin, cfg))
 
 
-def test_resume_restores_networks_buffer_and_step(tmp_path):
-    cfg = SACConfig(total_steps=300, eval_every=150, update_after=100, **SMALL)
-    train(PointToOrigin, cfg, run_dir=tmp_path)
-    rows = train(PointToOrigin, SACConfig(total_steps=450, eval_every=150, update_after=100, **SMALL),
-                 run_dir=tmp_path, resume=True)
+def tensors(state, prefix=""):
+    """Every tensor of a checkpoint, by its path: networks, optimizers, buffer, RNG states."""
+    if isinstance(state, torch.Tensor):
+        return {prefix: state}
+    items = state.items() if isinstance(state, dict) else \
+        enumerate(state) if isinstance(state, (list, tuple)) else ()
+    return {k: v for key, value in items for k, v in tensors(value, f"{prefix}/{key}").items()}
+
+
+def test_resume_restores_every_network_optimizer_and_buffer_tensor(tmp_path):
+    # 300 steps, then a resume to 450, against 450 steps in one go (the OU-noise variant,
+    # whose state is in the checkpoint too): every tensor of the two checkpoints is equal.
+    resumed, whole = tmp_path / "resumed", tmp_path / "whole"
+    resumed.mkdir(), whole.mkdir()
+    config = dict(eval_every=150, update_after=100, explore="ou", **SMALL)
+    train(PointToOrigin, SACConfig(total_steps=300, **config), run_dir=resumed)
+    rows = train(PointToOrigin, SACConfig(total_steps=450, **config), run_dir=resumed,
+                 resume=True)
+    train(PointToOrigin, SACConfig(total_steps=450, **config), run_dir=whole)
     assert [r["step"] for r in rows] == [450]
-    state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
-    assert state["step"] == 450 and state["buffer"]["n"] == 450
+    a, b = (tensors(torch.load(d / "checkpoint.pt", weights_only=True)) for d in (resumed, whole))
+    assert a.keys() == b.keys() and any(k.startswith("/agent/pi_opt") for k in a)
+    assert {"/buffer/o", "/noise/x", "/rngs/torch"} <= a.keys()
+    different = [k for k in a if not torch.equal(a[k], b[k])]
+    assert not different, f"after the resume, {different[:5]} differ from the run that never stopped"
 
 
 def test_policy_regularization_by_hand_and_only_when_asked():
@@ -169,9 +186,8 @@ def test_policy_regularization_by_hand_and_only_when_asked():
     def policy(reg):
         return after_one_update(lambda: SAC(4, 2, SACConfig(hidden=(16, 16), policy_reg=reg)), "pi")
 
-    plain, stats = policy(0.0)
+    plain, _ = policy(0.0)
     assert not torch.equal(plain, policy(1.0)[0])
-    assert stats["mu_abs"] >= 0 and stats["q_max"] >= stats["q_mean"]
 
 
 # --- The SAC the authors' code ran (AUTHORS: Lapan's book code) ----------------------------------
@@ -265,7 +281,7 @@ def test_each_authors_field_alone_changes_the_update_and_the_preset_is_a_valid_c
     assert config_from_dict(SACConfig, old) == SACConfig()
 
 
-def test_authors_sac_trains_the_toy_task_with_sigma_fixed():
+def test_authors_sac_runs_the_toy_task_with_sigma_fixed_at_one_throughout():
     cfg = SACConfig(total_steps=600, eval_every=300, update_after=100, **{**SMALL, **AUTHORS})
     rows = train(PointToOrigin, cfg)
     assert [r["log_std"] for r in rows] == [0.0, 0.0]

@@ -1,10 +1,10 @@
-"""stats.py on cases whose answers are known by hand (docs/results/plan.md)."""
+"""services/stats.py on cases whose answers are known by hand (docs/results/plan.md)."""
 import math
 
 import numpy as np
 import pytest
 
-import stats
+from services import stats
 
 
 def test_probability_of_improvement_counts_the_pairs_a_run_of_x_wins_ties_half():

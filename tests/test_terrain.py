@@ -51,5 +51,5 @@ def test_varying_ramp_chains_ten_eight_and_fifteen_degrees():
 
 
 def test_long_ramp_is_twice_the_training_ramp():
-    length = lambda s: sum(l for l, _ in s.sections)
+    length = lambda s: sum(part for part, _ in s.sections)
     assert length(SCENARIOS["long"]) == pytest.approx(2 * length(SCENARIOS["ramp10"]))

@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 import torch
 
-import numerics
+from services import numerics
 from algos import ddpg, ppo, sac
-from algos.plumbing import INTERRUPT_AT_STEP, KILL_AT_SAVE, WALL_CLOCK, MiB, read_progress_csv
+from algos.run_files import INTERRUPT_AT_STEP, KILL_AT_SAVE, MiB, read_progress_csv
+from algos.training_run import WALL_CLOCK
 from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
 
@@ -290,7 +291,8 @@ BAD_INPUT = {
         (["--algo", "sac", "--sweep", "seed=1,2"], "use --seeds 1 2"),
     ],
     "config fields": [
-        (["--algo", "sac", "--set", "learning_rate=1"], "sac has no field 'learning_rate'; fields: total_steps"),
+        (["--algo", "sac", "--set", "learning_rate=1"],
+         "sac has no field 'learning_rate'; fields: total_steps"),
         (["--algo", "ppo", "--set", "two_q=true"], "ppo has no field 'two_q'"),
         (["--algo", "sac", "--set", "lr_pi"], "--set lr_pi: expected field=value"),
         (["--algo", "sac", "--set", "lr_pi=fast"], "--set lr_pi=fast: expected a number"),

@@ -25,13 +25,13 @@ def test_total_mass_is_trunk_plus_four_legs(urdf):
 
 def test_each_leg_weighs_the_sum_of_its_parts(urdf):
     for leg in P.LEG_NAMES:
-        links = [l for l in urdf.iter("link") if l.get("name").startswith(leg + "_")]
-        assert sum(float(l.find("inertial/mass").get("value")) for l in links) == \
+        links = [link for link in urdf.iter("link") if link.get("name").startswith(leg + "_")]
+        assert sum(float(link.find("inertial/mass").get("value")) for link in links) == \
             pytest.approx(P.LEG_MASS)
 
 
 def test_trunk_inertia_is_the_published_one(urdf):
-    trunk = next(l for l in urdf.iter("link") if l.get("name") == "trunk")
+    trunk = next(link for link in urdf.iter("link") if link.get("name") == "trunk")
     inertia = trunk.find("inertial/inertia")
     assert tuple(float(inertia.get(k)) for k in ("ixx", "iyy", "izz")) == P.TRUNK_INERTIA
 
@@ -48,5 +48,6 @@ def test_every_leg_has_hip_knee_and_spring_joints_in_the_sagittal_plane(urdf):
 
 
 def test_only_feet_and_trunk_can_collide(urdf):
-    colliding = {l.get("name") for l in urdf.iter("link") if l.find("collision") is not None}
+    colliding = {link.get("name") for link in urdf.iter("link")
+                 if link.find("collision") is not None}
     assert colliding == {"trunk"} | {f"{leg}_foot" for leg in P.LEG_NAMES}

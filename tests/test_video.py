@@ -1,4 +1,4 @@
-"""Videos (video.py, LaelapsEnv's cameras): frames inside the step that leave the episode as
+"""Videos (services/video.py, LaelapsEnv's cameras): frames inside the step that leave the episode as
 it is, a frame rate that agrees with gymnasium's, overlays where the centres are, side by
 side, MP4 only where it can be written. No display is needed."""
 import sys
@@ -12,7 +12,7 @@ from PIL import Image
 
 import envs  # noqa: F401  (registers the ids)
 import evaluate
-import video
+from services import video
 from envs import camera
 from envs.baselines import yaw_feedback
 

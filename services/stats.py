@@ -104,6 +104,18 @@ def verdict(x, y, names=("X", "Y")):
     return f"not settled at n = {len(x)}, {len(y)}"
 
 
+def wilson_interval(k, n, z=1.96):
+    """Wilson's score interval for a rate from k successes in n trials (95 % for z = 1.96).
+
+    Unlike k/n ± z √(p(1−p)/n), it stays inside [0, 1] and is not empty at k = 0 or n:
+    with 20 episodes a goal rate of 0.55 carries an interval of 0.34-0.74.
+    """
+    p, z2 = k / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
 # --- What a training run is summed up by: its validation rows (progress.csv) ------------------
 def run_statistics(rows, budget, start, top=3.0):
     """Of a run's validation rows up to step `budget`: the mean validation return from step

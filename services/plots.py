@@ -6,7 +6,6 @@ one PNG, so a figure can be redrawn without retraining.
 """
 import io
 import math
-from pathlib import Path
 
 import matplotlib
 
@@ -14,14 +13,8 @@ matplotlib.use("Agg")               # headless: files only, no window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import run_folder  # noqa: E402
-from algos.plumbing import PROGRESS, read_progress_csv  # noqa: E402
+from services import run_folder  # noqa: E402
 from robot.params import MAX_TORQUE  # noqa: E402   (the limit drawn on Fig. 6b)
-
-def read_progress(run_dir):
-    """Rows of run_dir/progress.csv as dicts of floats (ValueError if the file is broken)."""
-    return read_progress_csv(Path(run_dir) / PROGRESS)[1]
-
 
 def t_quantile(p, dof):
     """Student's t quantile t_{p, dof}, for p in (0.5, 1): the x with P(T <= x) = p.
@@ -106,7 +99,7 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
     """
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, run_dirs in groups.items():
-        runs = [read_progress(d) for d in run_dirs]
+        runs = [run_folder.read_progress(d) for d in run_dirs]
         curves = [([row["step"] for row in r], [row["eval_return"] for row in r]) for r in runs]
         if band == "t":
             steps, mean, half = mean_and_band(curves)

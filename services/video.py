@@ -16,10 +16,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-import run_folder
-from algos.plumbing import umask
+from services import run_folder
+from algos.run_files import umask
 from envs.camera import LEG_COLOURS
-from run_folder import UsageError
+from services.cli import UsageError
 
 FORMATS = (".gif", ".mp4")
 MP4_PACKAGE = "imageio-ffmpeg"

@@ -36,13 +36,15 @@ from pathlib import Path
 
 import ray
 
-import numerics
-import run_folder
-import runner
-from algos.plumbing import CHECKPOINT, KILL_AT_SAVE, PROGRESS, STOP_SIGNALS
-from run_folder import CONFIG, LEARNING_CURVE, UsageError
+from services import numerics
+from services import run_folder
+from services import runner
+from algos.run_files import CHECKPOINT, KILL_AT_SAVE, PROGRESS
+from algos.training_run import STOP_SIGNALS
+from services.cli import UsageError
+from services.run_folder import CONFIG, LEARNING_CURVE
 
-ROOT = Path(__file__).resolve().parent
+ROOT = Path(__file__).resolve().parents[1]     # the repository, shipped to the workers
 # What a run folder holds that comes back, in the order it is written on the driver:
 # progress.csv before checkpoint.pt, as the training loop writes them (a row past the
 # checkpoint is dropped by a resume; a checkpoint past the rows would lose them).
@@ -137,7 +139,7 @@ def connect(address, out_dirs, cpus_per_run):
     with this repository's code shipped to the workers; UsageError if it cannot."""
     excludes = NOT_SHIPPED + [str(Path(d).resolve().relative_to(ROOT)) for d in out_dirs
                               if Path(d).resolve().is_relative_to(ROOT)]
-    # The workers compute in the driver's numerics (numerics.py): their processes start
+    # The workers compute in the driver's numerics (services/numerics.py): their processes start
     # with its settings, before they load numpy or torch.
     runtime_env = {"working_dir": str(ROOT), "excludes": excludes,
                    "env_vars": {**{var: str(cpus_per_run) for var in

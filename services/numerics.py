@@ -65,12 +65,19 @@ def configure(native=False):
         loaded = [name for name in ("numpy", "torch") if name in sys.modules]
         if loaded:
             print(f"warning: {' and '.join(loaded)} loaded before numerics.configure(), so "
-                  "this process computes natively; import numerics first for portable "
-                  "numbers (numerics.py)", file=sys.stderr)
+                  "this process computes natively; import services.numerics first for "
+                  "portable numbers (services/numerics.py)", file=sys.stderr)
             os.environ[VARIABLE] = "native"
             return "native"
         os.environ.update(PORTABLE)
     return mode
+
+
+def configure_command(module_name):
+    """configure() for a command's module, as its first line: native if run as a script
+    (module_name "__main__") with --native among its arguments. Imported by a test or
+    another process, a command takes the inherited mode."""
+    return configure(native=module_name == "__main__" and "--native" in sys.argv[1:])
 
 
 def mode():

@@ -2,7 +2,7 @@
 
     RUN/config.json      every setting (the one file a resume reads its settings from)
     RUN/progress.csv     one row per validation, steps strictly increasing
-    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/plumbing.py)
+    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/run_files.py)
     RUN/learning_curve.png  drawn at the run's end, replaced atomically
     RUN/.lock            held by the process that trains RUN
 
@@ -22,14 +22,12 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
-import gymnasium as gym
-
 import envs
-import numerics
+from services import numerics
+from services.cli import UsageError
 from algos import ALGOS
 from algos.config import config_from_dict
-from algos.plumbing import (CHECKPOINT, PROGRESS, MiB, load_checkpoint, read_data,
-                            read_progress_csv)
+from algos.run_files import CHECKPOINT, PROGRESS, MiB, load_checkpoint, read_data, read_progress_csv
 
 CONFIG = "config.json"
 CONFIG_LIMIT = MiB                # train.py writes about 3 kB
@@ -38,42 +36,7 @@ LOCK = ".lock"
 NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
 
 
-class UsageError(Exception):
-    """Bad input, found before any work starts: printed as one line, exit status 2."""
-
-
-DEBUG = "LAELAPS_DEBUG"           # =1: an unexpected error shows its traceback
-
-
-def as_command(main):
-    """main()'s exit status, as the commands run it: no input reaches the user as a
-    traceback. An exception that still escapes is a bug, printed as one line that names
-    it, exit status 1."""
-    try:
-        return main()
-    except Exception as err:
-        if os.environ.get(DEBUG):
-            raise
-        print(f"error: unexpected {type(err).__name__}: {' '.join(str(err).split())[:300]}; "
-              f"this is a bug, please report it with the command ({DEBUG}=1 shows where it "
-              "happened)", file=sys.stderr)
-        return 1
-
-
 # --- Reading: untrusted input -------------------------------------------------------------
-def make_env(env_id, **kwargs):
-    """gym.make of an env id that a user or a run folder names; UsageError, naming why, for
-    an env this machine cannot make (a package it needs is missing, no display for a
-    window)."""
-    try:
-        return gym.make(env_id, **kwargs)
-    except gym.error.DependencyNotInstalled as err:
-        raise UsageError(f"env {env_id!r} cannot be made here: "
-                         + " ".join(str(err).split())) from None
-    except RuntimeError as err:          # robot.sim: "the PyBullet window needs a display"
-        raise UsageError(str(err)) from None
-
-
 def read_settings(run_dir, device=None):
     """The run's config.json, checked: a known algorithm, a registered env id (never
     imported: envs.registered_env_id), and a config whose fields and types are the
@@ -319,7 +282,7 @@ def resume_job(run_dir, algo, steps):
 
 
 def check_same_numerics(run_dir, settings):
-    """A resumed run goes on computing as it began (numerics.py); a run made before
+    """A resumed run goes on computing as it began (services/numerics.py); a run made before
     config.json recorded it was made natively."""
     record = settings.get("numerics")
     made = record.get("mode") if isinstance(record, dict) else "native"

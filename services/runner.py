@@ -1,7 +1,7 @@
 """Training runs into run folders, for the command lines and the Ray backend alike: `run`
 trains one run into its locked folder and returns an exit status, `run_many` runs several
 in worker processes on this machine, `Progress` is the line each prints. train.py (the
-command line) and cluster.py (Ray tasks) both call these; neither imports the other.
+command line) and services/cluster.py (Ray tasks) both call these; neither imports the other.
 """
 import multiprocessing
 import os
@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-import numerics
+from services import numerics
 
 numerics.configure()           # before torch loads: a spawned worker starts here
 
@@ -19,13 +19,14 @@ import torch
 
 import envs  # noqa: F401  (registers the Laelaps env ids)
 from envs import baselines
-import plots
-import run_folder
+from services import plots
+from services import run_folder
 from algos import ALGOS
 from algos.core import Diverged
-from algos.plumbing import (CHECKPOINT, PROGRESS, STOP_SIGNALS, CheckpointError, ProgressLog,
-                            load_checkpoint)
-from run_folder import LEARNING_CURVE, UsageError
+from algos.run_files import CHECKPOINT, PROGRESS, CheckpointError, ProgressLog, load_checkpoint
+from algos.training_run import STOP_SIGNALS
+from services.cli import UsageError
+from services.run_folder import LEARNING_CURVE
 
 
 # --- Progress on the terminal ---------------------------------------------------------------------
@@ -123,7 +124,7 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
     finally:
         if writer is not None:
             writer.close()
-        rows = plots.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
+        rows = run_folder.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
         if rows:
             try:
                 plots.learning_curves({algo: [run_dir]}, run_dir / LEARNING_CURVE,

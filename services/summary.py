@@ -1,0 +1,153 @@
+"""What figures.py's --summary and --compare print, from run folders' progress.csv: runs
+grouped by algorithm (Fig. 5a) or by the setting a sweep changes (Fig. 4), each run's
+first step at the top, best and last return, and the statistics over seeds of
+docs/results/plan.md (services/stats.py).
+"""
+import dataclasses
+import itertools
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+import algos
+from services import run_folder, stats
+from services.cli import UsageError
+from services.run_folder import read_settings
+
+
+def group_by_algo(run_dirs):
+    """Runs grouped by algorithm, and by variant: "sac" (the paper's equations, or other
+    changes) apart from "sac (authors' code)" (every field of --preset authors)."""
+    groups = defaultdict(list)
+    for run_dir in run_dirs:
+        settings = read_settings(run_dir)
+        groups[algos.variant_label(settings["algo"], settings["config"])].append(run_dir)
+    return dict(sorted(groups.items()))
+
+
+def group_by_setting(run_dirs):
+    """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps)."""
+    configs = {}
+    for run_dir in run_dirs:
+        settings = read_settings(run_dir)
+        configs[run_dir] = dict(dataclasses.asdict(settings["config"]), algo=settings["algo"])
+    names = sorted({c["algo"] for c in configs.values()})
+    if len(names) > 1:
+        raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(names)}; "
+                         "use --fig5a")
+    first = next(iter(configs.values()))
+    fields = [k for k in first if k != "seed"
+              and len({json.dumps(c.get(k)) for c in configs.values()}) > 1]
+    if not fields:
+        raise UsageError("--fig4: the runs differ in nothing but the seed; use --fig5a")
+    groups = defaultdict(list)
+    for run_dir, config in sorted(configs.items(), key=lambda kv: [kv[1][k] for k in fields]):
+        groups[", ".join(f"{k}={config[k]}" for k in fields)].append(run_dir)
+    return dict(groups)
+
+
+def run_stats(rows, top=3.0):
+    """(first step at or above `top` or None, best return, its step, last return, mean of
+    the last five, share of validations at or above `top`) of a run's progress rows."""
+    returns = np.array([r["eval_return"] for r in rows])
+    steps = np.array([int(r["step"]) for r in rows])
+    first = steps[returns >= top][0] if (returns >= top).any() else None
+    return (first, returns.max(), steps[returns.argmax()], returns[-1], returns[-5:].mean(),
+            (returns >= top).mean())
+
+
+def stats_header(width, top=3.0):
+    """The header line of --summary's per-run rows, the run names `width` wide."""
+    return f"{'run':{width}s}first >= {top}   best  (step)    last  last-5 mean  share >= {top}"
+
+
+def stats_row(name, stats, width):
+    """One run's line of --summary, from run_stats."""
+    return (f"{name:{width}s} {str(stats[0] or '-'):>9s}  {stats[1]:6.3f} ({stats[2]:5d})"
+            f"  {stats[3]:6.3f}  {stats[4]:11.3f}  {stats[5]:13.2f}")
+
+
+def summary(run_dirs, top=3.0):
+    """Per run and per algorithm: first step with a validation return of at least `top`
+    (the goal of the training ramp gives about 3.2), best, last, mean of the last five
+    validations, and the share of all validations at or above `top` (how steadily the
+    policy stays at the top)."""
+    width = max(36, *(len(Path(run_dir).name) for run_dir in run_dirs))
+    print(stats_header(width, top))
+    per_algo = defaultdict(list)
+    for algo, dirs in group_by_algo(run_dirs).items():
+        for run_dir in dirs:
+            stats = run_stats(run_folder.read_progress(run_dir), top)
+            per_algo[algo].append(stats)
+            print(stats_row(Path(run_dir).name, stats, width))
+    for algo, rows in per_algo.items():
+        firsts = [r[0] for r in rows if r[0] is not None]
+        last, share = np.array([r[3] for r in rows]), np.array([r[5] for r in rows])
+        print(f"{algo}: reached {top} in {len(firsts)}/{len(rows)} runs"
+              + (f" (first at {min(firsts)}-{max(firsts)} steps)" if firsts else "")
+              + f"; last return {last.mean():.3f} ± {last.std(ddof=1) if len(last) > 1 else 0:.3f} (sd)"
+              + f"; share >= {top}: {share.mean():.2f}")
+
+
+# --- Verdicts over seeds: --compare -------------------------------------------------------
+def comparison_groups(run_dirs):
+    """Runs grouped by algorithm and variant, as Fig. 5a; runs of one algorithm and variant
+    that differ in a config field (a --sweep), by its value, as Fig. 4."""
+    groups = group_by_algo(run_dirs)
+    if len(groups) > 1:
+        return groups
+    try:
+        return group_by_setting(run_dirs)
+    except UsageError:                     # the runs differ in the seed alone: one group
+        return groups
+
+
+def compare(run_dirs, budget=None, start=None, top=3.0):
+    """Per group: each statistic of docs/results/plan.md per seed, its mean with a bootstrap
+    95 % interval over the seeds, and its IQM; per pair of groups: P(X > Y) with its
+    interval, the exact permutation p, the verdict and, where not settled, the seeds that
+    would settle it. budget: the steps every run is judged on (default: the shortest
+    run's); start: where the mean validation return begins (default: a quarter of it)."""
+    groups = {name: [run_folder.read_progress(d) for d in dirs]
+              for name, dirs in comparison_groups(run_dirs).items()}
+    budget = budget or int(min(rows[-1]["step"] for runs in groups.values() for rows in runs))
+    start = budget // 4 if start is None else start
+    per_run = {name: [stats.run_statistics(rows, budget, start, top) for rows in runs]
+               for name, runs in groups.items()}
+    print(f"{len(groups)} group(s): " + ", ".join(f"{name} n = {len(runs)}"
+                                                 for name, runs in groups.items())
+          + f"; every run judged on its first {budget} steps; intervals: 95 % bootstrap over "
+            "seeds")
+    width = max(len(name) for name in groups)
+    for key, title in (("mean", f"mean validation return, steps {start}-{budget}"),
+                       ("share", f"share of validations >= {top}, steps up to {budget}")):
+        print(f"\n{title}")
+        for name, runs in per_run.items():
+            x = [r[key] for r in runs]
+            low, high = stats.bootstrap_interval(x)
+            print(f"  {name:{width}s}  {np.mean(x):6.3f} [{low:6.3f}, {high:6.3f}]  IQM "
+                  f"{stats.iqm(x):6.3f}  seeds: " + " ".join(f"{v:.3f}" for v in x))
+        for a, b in itertools.combinations(per_run, 2):
+            x, y = [r[key] for r in per_run[a]], [r[key] for r in per_run[b]]
+            low, high = stats.improvement_interval(x, y)
+            said = stats.verdict(x, y, (a, b))
+            need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
+            print(f"  P({a} > {b}) = {stats.probability_of_improvement(x, y):.2f} "
+                  f"[{low:.2f}, {high:.2f}], permutation p = {stats.permutation_p(x, y):.3f}: "
+                  f"{said}" + (f" (about {need} seeds per group would settle it)" if need else ""))
+    print(f"\nfirst step >= {top} (within {budget} steps)")
+    for name, runs in per_run.items():
+        firsts = [r["first"] for r in runs]
+        reached = [f for f in firsts if math.isfinite(f)]
+        print(f"  {name:{width}s}  reached in {len(reached)}/{len(firsts)}"
+              + (f", median {np.median(firsts):.0f}" if len(reached) * 2 > len(firsts) else "")
+              + "; seeds: " + " ".join(f"{f:.0f}" if math.isfinite(f) else "never" for f in firsts))
+    for a, b in itertools.combinations(per_run, 2):
+        # Earlier is better: P(first of X < first of Y), "never" later than any step.
+        x, y = [-r["first"] for r in per_run[a]], [-r["first"] for r in per_run[b]]
+        low, high = stats.improvement_interval(x, y)
+        print(f"  P({a} there before {b}) = {stats.probability_of_improvement(x, y):.2f} "
+              f"[{low:.2f}, {high:.2f}]")
