@@ -119,3 +119,35 @@ def test_the_two_sacs_table_is_what_their_progress_files_say():
     assert row("fig5a-authors", "sac") == [(0, 11.35, 0.59), (9, 11.35, 0.55), (1, 11.36, 0.46)]
     text = REPORT.read_text()
     assert "| 9, 8, 14 | 0, 9, 1 |" in text and "−20.3, −16.4, −18.5 nats | 11.35, 11.35, 11.36" in text
+
+
+# --- The rerun of the study (docs/results/plan.md), as its runs land ------------------------------
+RERUN = RESULTS / "rerun"
+RERUN_RUNS = sorted(p.parent for p in RERUN.glob("fig*/*/config.json"))
+
+
+@pytest.mark.parametrize("run", RERUN_RUNS, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_every_finished_rerun_run_is_portable_complete_and_has_its_policy(run):
+    settings = json.loads((run / "config.json").read_text())
+    assert settings["numerics"]["mode"] == "portable"
+    assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
+    config = settings["config"]
+    steps = [int(row["step"]) for row in run_folder.read_progress(run)]
+    assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
+                               config["eval_every"]))
+    assert config["eval_episodes"] == 10
+    name = run.name.replace("-Laelaps-Ramp10-v0", "")
+    assert (RERUN / "policies" / f"{name}.pt").exists()
+    assert (RERUN / "rollouts" / f"{name}.txt").read_text().count("mean return") == 3
+
+
+@pytest.mark.parametrize("policy", sorted((RERUN / "policies").glob("*.pt")), ids=lambda p: p.stem)
+def test_every_rerun_policy_loads_and_gives_its_kept_first_episode(policy):
+    # The first line of its kept rollouts (episode 0, seed 100, the training ramp), again.
+    act, settings = load_policy(policy)
+    env = rollout_env(settings["env"])
+    summary, _ = rollout(env, act, seed=100)
+    env.close()
+    kept = (RERUN / "rollouts" / f"{policy.stem}.txt").read_text().splitlines()
+    first = next(line for line in kept if line.split()[:2] == ["0", "100"])
+    assert float(first.split()[2]) == pytest.approx(summary["return"], abs=5e-4)
