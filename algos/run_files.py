@@ -17,6 +17,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+# The files of a run folder, named here once (services/run_folder.py holds what they promise).
+CONFIG = "config.json"              # every setting; a resume reads its settings from it alone
+PROGRESS = "progress.csv"           # one row per validation
+CHECKPOINT = "checkpoint.pt"        # the latest checkpoint
+LEARNING_CURVE = "learning_curve.png"
+LOCK = ".lock"                      # held by the process that trains the run
 
 # --- Reading a run's files back: untrusted data ------------------------------------------------
 MiB = 2 ** 20
@@ -52,8 +58,26 @@ def umask():
     return mask
 
 
+# --- Writing: whole or not at all --------------------------------------------------------------
+def write_by_rename(path, write):
+    """Replace `path` by a rename, so that a reader (or a kill) never sees half of it:
+    write(f) fills a temporary file beside it, NAME<random>.tmp (the run's next start
+    deletes one that a kill left), which then takes the name. If anything fails, the
+    temporary file goes and the old file stays whole. The one atomic write of the project:
+    checkpoints, progress.csv cut back, config.json, figures, videos, policy files."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
+        with os.fdopen(fd, "wb") as f:
+            write(f)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 # --- Logging -----------------------------------------------------------------------------------
-PROGRESS = "progress.csv"
 PROGRESS_LIMIT = 64 * MiB       # 300 bytes a row: 200,000 validations
 
 
@@ -118,11 +142,8 @@ class ProgressLog:
         text = read_data(self.path, PROGRESS_LIMIT).decode()
         if kept == len(rows) and text.endswith("\n"):
             return
-        fd, tmp = tempfile.mkstemp(dir=self.path.parent, prefix=self.path.name, suffix=".tmp")
-        os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
-        with os.fdopen(fd, "w", newline="") as f:
-            f.write("".join(text.splitlines(keepends=True)[:1 + kept]))
-        os.replace(tmp, self.path)
+        kept_text = "".join(text.splitlines(keepends=True)[:1 + kept])
+        write_by_rename(self.path, lambda f: f.write(kept_text.encode()))
 
     def write(self, row: dict):
         """Append the row (and the header, to a new file). A failed write (a full disk)
@@ -150,9 +171,6 @@ class ProgressLog:
 
 
 # --- Checkpoints --------------------------------------------------------------------------------
-CHECKPOINT = "checkpoint.pt"
-
-
 KILL_AT_SAVE = "LAELAPS_KILL_AT_SAVE"    # tests: the process kills itself at the Nth save
 INTERRUPT_AT_STEP = "LAELAPS_INTERRUPT_AT_STEP"    # tests: a SIGINT to itself after step N
 # tests: at the Nth save, the process sends itself two SIGINTs, the second inside the save
@@ -169,22 +187,18 @@ def save_checkpoint(path, state: dict):
     _saves += 1
     if os.environ.get(KILL_AT_SAVE) == str(_saves):       # a SIGKILL just before this save
         os.kill(os.getpid(), signal.SIGKILL)
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
-    os.close(fd)
-    try:
+    def write(f):
         if os.environ.get(INTERRUPT_AT_SAVE) == str(_saves):
             os.kill(os.getpid(), signal.SIGINT)
             os.kill(os.getpid(), signal.SIGINT)
-        torch.save(state, tmp)
-        os.replace(tmp, path)
-    except RuntimeError as err:          # torch's writer reports a failed write this way
-        raise OSError(f"cannot write {path}, is the disk full? (torch: "
-                      f"{str(err).splitlines()[0]})") from None
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+        torch.save(state, f)
+
+    try:
+        write_by_rename(path, write)
+    except (RuntimeError, OSError) as err:     # torch reports a failed write as either
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else \
+            f"torch: {str(err).splitlines()[0]}"
+        raise OSError(f"cannot write {path}, is the disk full? ({reason})") from None
 
 
 class CheckpointError(ValueError):

@@ -27,12 +27,10 @@ from services import numerics
 from services.cli import UsageError
 from algos import ALGOS
 from algos.config import config_from_dict
-from algos.run_files import CHECKPOINT, PROGRESS, MiB, load_checkpoint, read_data, read_progress_csv
+from algos.run_files import (CHECKPOINT, CONFIG, LEARNING_CURVE, LOCK, PROGRESS, MiB, load_checkpoint,
+                             read_data, read_progress_csv, write_by_rename)
 
-CONFIG = "config.json"
 CONFIG_LIMIT = MiB                # train.py writes about 3 kB
-LEARNING_CURVE = "learning_curve.png"
-LOCK = ".lock"
 NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
 
 
@@ -193,14 +191,13 @@ def make_folders(files):
 
 def write_atomically(path, data):
     """Replace a file by a rename, so that a reader (or a kill) never sees half of it.
-    data: text, or bytes (a checkpoint, a figure)."""
-    tmp = Path(f"{path}.tmp")
+    data: text, or bytes (a figure, a video, a policy file). UsageError if it cannot be
+    written (a full disk), with nothing half-written (run_files.write_by_rename)."""
+    payload = data if isinstance(data, bytes) else data.encode()
     try:
-        tmp.write_bytes(data) if isinstance(data, bytes) else tmp.write_text(data)
-        os.replace(tmp, path)
+        write_by_rename(path, lambda f: f.write(payload))
     except OSError as err:
-        tmp.unlink(missing_ok=True)
-        raise UsageError(f"cannot write {path}: {err.strerror}") from None
+        raise UsageError(f"cannot write {path}: {err.strerror or err}") from None
 
 
 RUNS_OWN = (CONFIG, PROGRESS, CHECKPOINT, LOCK)
