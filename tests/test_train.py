@@ -35,26 +35,24 @@ def tiny_run(algo, out, steps=20):
 
 
 @pytest.mark.parametrize("algo", ["ddpg", "sac", "ppo"])
-def test_a_short_run_writes_every_file(tmp_path, algo):
-    out = tmp_path / algo
-    result = tiny_run(algo, out)
-    assert result.returncode == 0, result.stderr
+def test_a_short_run_writes_every_file(uninterrupted, algo):
+    out, result = uninterrupted[algo]              # 50 steps, a validation every 10
     assert "done:" in result.stdout and str(out) in result.stdout
     settings = json.loads((out / "config.json").read_text())
     assert settings["algo"] == algo and settings["env"] == "Laelaps-Ramp10-v0"
-    assert settings["config"]["total_steps"] == 20 and settings["config"]["eval_every"] == 10
+    assert settings["config"]["total_steps"] == 50 and settings["config"]["eval_every"] == 10
     assert set(settings["versions"]) == {"torch", "pybullet", "gymnasium", "numpy"}
     # What computed it: the numerics mode (the suite's), the CPU, torch's kernels and threads.
     assert set(settings["numerics"]) == {"mode", "cpu", "torch_cpu_capability", "torch_threads"}
     assert settings["numerics"]["mode"] == numerics.mode()
     assert settings["git_commit"]
     lines = (out / "progress.csv").read_text().splitlines()
-    assert lines[0].startswith("step,eval_return") and len(lines) == 3      # header + 2 rows
+    assert lines[0].startswith("step,eval_return") and len(lines) == 6      # header + 5 rows
     every_algo = {"train_return_min", "train_return_max", "steps_per_s", "updates_per_s"}
     assert set(ALGOS_LOGGED[algo]) | every_algo <= set(lines[0].split(","))
     assert f"{algo}: " in result.stderr and " parameters" in result.stderr  # the count at start
     state = torch.load(out / "checkpoint.pt", weights_only=True)
-    assert state["algo"] == algo and state["step"] == 20
+    assert state["algo"] == algo and state["step"] == 50
     assert (out / "learning_curve.png").stat().st_size > 1000
 
 
@@ -105,7 +103,7 @@ def uninterrupted(tmp_path_factory):
         out = tmp_path_factory.mktemp("whole") / variant
         result = train(*VARIANTS[variant], *EVERY_10, "--steps", 50, "--out", out)
         assert result.returncode == 0, result.stderr
-        return out
+        return out, result
     return {variant: run(variant) for variant in VARIANTS}
 
 
@@ -134,7 +132,7 @@ def test_ctrl_c_and_a_kill_then_resume_give_the_run_that_never_stopped(tmp_path,
     assert resumed.returncode == 0, resumed.stderr
     assert "continues exactly" in killed.stderr and "continues exactly" in resumed.stderr
     assert replayed(killed.stderr) + replayed(resumed.stderr) > 0    # an episode was under way
-    np.testing.assert_equal(rows(run), rows(uninterrupted[variant]))   # every column; nan == nan
+    np.testing.assert_equal(rows(run), rows(uninterrupted[variant][0]))   # nan == nan too
 
 
 def test_a_full_disk_then_resume_gives_the_run_that_never_stopped(tmp_path, uninterrupted):
@@ -154,7 +152,7 @@ def test_a_full_disk_then_resume_gives_the_run_that_never_stopped(tmp_path, unin
     assert not list(run.glob("*.tmp"))
     resumed = train("--resume", run)
     assert resumed.returncode == 0, resumed.stderr
-    np.testing.assert_equal(rows(run), rows(uninterrupted["sac"]))
+    np.testing.assert_equal(rows(run), rows(uninterrupted["sac"][0]))
 
 
 def test_a_checkpoint_from_before_exact_resumes_resumes_as_then_and_says_so(tmp_path):
