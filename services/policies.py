@@ -18,8 +18,7 @@ import torch
 
 from algos import ALGOS
 from algos.config import check_memory
-from algos.core import episode, to_env_action
-from algos.core import pack, unpack
+from algos.core import episode, pack, to_env_action, unpack
 from algos.run_files import CHECKPOINT, MiB, load_checkpoint, load_states, read_data
 from services import run_folder
 from services.cli import UsageError, is_laelaps, make_env
