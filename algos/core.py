@@ -1,6 +1,6 @@
 """The pieces every algorithm is built from, the ones a student reads beside the paper:
-seeding, networks, the soft target update, Ornstein-Uhlenbeck noise, the replay buffer, the
-optimizers (AdaBound included) and validation episodes.
+seeding, networks, the soft target update, Ornstein-Uhlenbeck noise, the replay and rollout
+buffers, the optimizers (AdaBound included) and validation episodes.
 
 Nothing here knows about Laelaps: any gymnasium env with a Box action space works.
 """
@@ -155,6 +155,44 @@ class ReplayBuffer:
         for k in ("o", "a", "r", "o2", "d"):
             getattr(self, k).copy_(state[k])
         self.ptr, self.n = int(state["ptr"]), int(state["n"])
+
+
+# --- Rollout buffer (PPO) ------------------------------------------------------------------
+class Rollout:
+    """The last `size` transitions collected with the current policy (discarded after use)."""
+
+    KEYS = ("o", "a", "r", "o2", "terminated", "ended", "logp")
+
+    def __init__(self, obs_dim, act_dim, size, logp_dim=None):
+        self.o, self.o2 = np.zeros((size, obs_dim)), np.zeros((size, obs_dim))
+        self.a = np.zeros((size, act_dim))
+        self.r, self.terminated, self.ended = (np.zeros(size) for _ in range(3))
+        self.logp = np.zeros(size if logp_dim is None else (size, logp_dim))   # per dim: lapan
+        self.n, self.size = 0, size
+
+    def store(self, o, a, r, o2, terminated, ended, logp):
+        for key, value in zip(self.KEYS, (o, a, r, o2, terminated, ended, logp)):
+            getattr(self, key)[self.n] = value
+        self.n += 1
+
+    def full(self):
+        return self.n == self.size
+
+    def end_episode(self):
+        """Mark the last transition as the end of its episode, keeping `terminated`. Used
+        when a checkpoint from before exact resumes (which did not keep the episode under
+        way) is resumed: a new episode starts, and GAE must not carry its advantages back
+        into the old one (which still bootstraps from its o2)."""
+        if self.n:
+            self.ended[self.n - 1] = 1.0
+
+    def state_dict(self):
+        return {**{k: torch.as_tensor(getattr(self, k)) for k in self.KEYS}, "n": self.n}
+
+    def load_state_dict(self, state):
+        for k in self.KEYS:
+            getattr(self, k)[:] = state[k].numpy()
+        self.n = int(state["n"])
 
 
 # --- Optimizers -------------------------------------------------------------------------------

@@ -34,8 +34,8 @@ import torch
 import torch.nn as nn
 
 from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
-from algos.core import (OPTIMIZERS, finite, grad_norm, make_optimizer, mlp, pack, to_env_action,
-                        unpack)
+from algos.core import (OPTIMIZERS, Rollout, finite, grad_norm, make_optimizer, mlp, pack,
+                        to_env_action, unpack)
 from algos.training_run import TrainingRun
 
 ALGO = "ppo"
@@ -257,43 +257,6 @@ def gradient_step(optimizer, loss, module, clip):
     clip(module)
     optimizer.step()
     return norm
-
-
-class Rollout:
-    """The last `size` transitions collected with the current policy (discarded after use)."""
-
-    KEYS = ("o", "a", "r", "o2", "terminated", "ended", "logp")
-
-    def __init__(self, obs_dim, act_dim, size, logp_dim=None):
-        self.o, self.o2 = np.zeros((size, obs_dim)), np.zeros((size, obs_dim))
-        self.a = np.zeros((size, act_dim))
-        self.r, self.terminated, self.ended = (np.zeros(size) for _ in range(3))
-        self.logp = np.zeros(size if logp_dim is None else (size, logp_dim))   # per dim: lapan
-        self.n, self.size = 0, size
-
-    def store(self, o, a, r, o2, terminated, ended, logp):
-        for key, value in zip(self.KEYS, (o, a, r, o2, terminated, ended, logp)):
-            getattr(self, key)[self.n] = value
-        self.n += 1
-
-    def full(self):
-        return self.n == self.size
-
-    def end_episode(self):
-        """Mark the last transition as the end of its episode, keeping `terminated`: a run
-        resumed from a checkpoint written before resumes replayed the episode under way
-        starts a new episode, and GAE must not carry the new episode's advantages back into
-        the old one (it still bootstraps from the old one's o2)."""
-        if self.n:
-            self.ended[self.n - 1] = 1.0
-
-    def state_dict(self):
-        return {**{k: torch.as_tensor(getattr(self, k)) for k in self.KEYS}, "n": self.n}
-
-    def load_state_dict(self, state):
-        for k in self.KEYS:
-            getattr(self, k)[:] = state[k].numpy()
-        self.n = int(state["n"])
 
 
 class PPO:

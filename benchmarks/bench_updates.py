@@ -21,9 +21,9 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.core import ReplayBuffer, mlp, soft_update
+from algos.core import ReplayBuffer, Rollout, mlp, soft_update
 from algos.ddpg import DDPG, DDPGConfig
-from algos.ppo import PPO, PPOConfig, Rollout
+from algos.ppo import PPO, PPOConfig
 from algos.sac import SAC, SACConfig, squashed_log_prob
 
 OBS, ACT, BATCH, HIDDEN = 6, 8, 128, (500, 400)

@@ -4,8 +4,9 @@ import pytest
 import torch
 
 from algos import ppo as ppo_module
+from algos.core import Rollout
 from algos.training_run import WALL_CLOCK
-from algos.ppo import AUTHORS, PPO, PPOConfig, Rollout, gae, lapan_log_prob, loss_pi, loss_v, train
+from algos.ppo import AUTHORS, PPO, PPOConfig, gae, lapan_log_prob, loss_pi, loss_v, train
 from tests.toy_env import PointToOrigin
 
 
