@@ -2,6 +2,7 @@
 
     python figures.py RUNS --summary                    # first step at the top, best, last
     python figures.py RUNS --compare                    # statistics and verdicts over seeds
+    python figures.py POLICIES --goals                  # final policies' goal rates, over seeds
     python figures.py RUNS --fig5a fig5a.png            # learning curves: mean, band (--band)
     python figures.py runs/fig4a/* --fig4 fig4a.png     # one curve per value of a --sweep
     python figures.py RUNS --fig5b fig5b.png            # CoM paths on the varying ramp
@@ -9,7 +10,7 @@
 
 RUNS are run folders written by train.py; the curves are grouped by algorithm (and by
 variant: the paper's equations or the authors' code). Figs. 5b and 6 roll the final
-policies out (evaluate.py's rollouts) and also take policy files (evaluate.py
+policies out (evaluate.py's rollouts) and, as --goals, also take policy files (evaluate.py
 --export-policy); the summary and the learning curves need run folders, whose progress.csv
 they read. Several figures may be drawn by one command.
 """
@@ -25,14 +26,15 @@ numerics.configure_command(__name__)
 import numpy as np
 
 import envs
+from algos import variant_label
 from envs import baselines
 from services import plots, run_folder
 from services.cli import (UsageError, as_command, check_episode_options, env_for, is_laelaps,
                           stoppable)
-from services.policies import (is_policy_file, load_policy, read_run_or_policy, rollout,
-                               rollout_env)
+from services.policies import (GOAL_EPISODES, goals, is_policy_file, load_policy,
+                               read_run_or_policy, rollout, rollout_env)
 from services.run_folder import read_settings
-from services.summary import compare, group_by_algo, group_by_setting, summary
+from services.summary import compare, compare_goals, group_by_algo, group_by_setting, summary
 
 RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
@@ -62,7 +64,20 @@ def fig5a_references(run_dirs):
             "levels": levels[0] if all(levels) else {}}
 
 
-# --- Figs. 5b and 6: rollouts of the final policies -------------------------------------
+# --- Figs. 5b and 6 and the goal rates: rollouts of the final policies ------------------
+def goals_of_groups(sources):
+    """--goals: each final policy's goals on the three ramps (GOAL_EPISODES), grouped by
+    algorithm and variant, compared over seeds (summary.compare_goals)."""
+    groups = {}
+    for source in sources:
+        settings = read_run_or_policy(source)
+        groups.setdefault(variant_label(settings["algo"], settings["config"]), []).append(source)
+    counts = {name: {env_id: [goals(source, env_id, n) for source in members]
+                     for env_id, n in GOAL_EPISODES.items()}
+              for name, members in sorted(groups.items())}
+    compare_goals(counts, GOAL_EPISODES)
+
+
 def fig5b(run_dirs, path, env_id, seed):
     """CoM path of each run's policy on the varying ramp (or another scenario)."""
     env = rollout_env(env_id)
@@ -99,7 +114,7 @@ def fig6(run_dir, prefix, env_id, seed):
 
 
 # --- Command line ------------------------------------------------------------------------------
-FIGURES = ("summary", "compare", "fig4", "fig5a", "fig5b", "fig6")
+FIGURES = ("summary", "compare", "goals", "fig4", "fig5a", "fig5b", "fig6")
 CURVES = ("summary", "compare", "fig4", "fig5a")   # what needs run folders' progress.csv
 
 
@@ -114,6 +129,9 @@ def parser():
     p.add_argument("--compare", action="store_true",
                    help="statistics over seeds per group of RUNS, with bootstrap intervals, "
                         "P(X > Y) and verdicts (docs/results/plan.md)")
+    p.add_argument("--goals", action="store_true",
+                   help="goal rates of the final policies of RUNS (or policy files) on the "
+                        "three ramps, compared over seeds per group as --compare's statistics")
     p.add_argument("--budget", type=int, metavar="STEPS",
                    help="--compare: judge every run on its first STEPS steps (default: the "
                         "shortest run's length)")
@@ -192,6 +210,8 @@ def draw(args):
         summary(args.runs)
     if args.compare:
         compare(args.runs, args.budget, args.start)
+    if args.goals:
+        goals_of_groups(args.runs)
     for path, groups, extra in ((args.fig5a, group_by_algo, fig5a_references),
                                 (args.fig4, group_by_setting, lambda runs: {})):
         if path:

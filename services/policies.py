@@ -193,6 +193,20 @@ def rollout_env(env_id, **kwargs):
     return make_env(env_id, **kwargs)
 
 
+# The final policies' goal rates of docs/results/plan.md: unseen episodes (seeds from 100,
+# as evaluate.py's default) of the training, the varying and the long ramp.
+GOAL_EPISODES = {"Laelaps-Ramp10-v0": 20, "Laelaps-VaryingRamp-v0": 10, "Laelaps-LongRamp-v0": 10}
+
+
+def goals(source, env_id, episodes, seed=100):
+    """How many of `episodes` deterministic episodes (seeds seed, seed + 1, ...) of env_id
+    the policy of `source` (a run folder or a policy file) ends at the goal."""
+    act, _ = load_policy(source, env_id)
+    env = make_env(env_id)
+    try:
+        return sum(bool(rollout(env, act, seed + k)[0]["reached_goal"]) for k in range(episodes))
+    finally:
+        env.close()
 
 
 def read_run_or_policy(source):

@@ -83,7 +83,9 @@ def seeds_to_settle(x, y):
     the observed difference is zero or a group has one seed (no spread to go by)."""
     x, y = np.asarray(x, float), np.asarray(y, float)
     diff = abs(x.mean() - y.mean())
-    if diff == 0 or len(x) < 2 or len(y) < 2:
+    # Trap: equal means computed in two orders differ in their last bits (0.15 and 0.15
+    # from other seeds): below rounding, the difference is zero.
+    if diff <= 1e-12 * max(1.0, np.abs(x).max(), np.abs(y).max()) or len(x) < 2 or len(y) < 2:
         return None
     pooled = math.sqrt(((len(x) - 1) * x.var(ddof=1) + (len(y) - 1) * y.var(ddof=1))
                        / (len(x) + len(y) - 2))
@@ -95,13 +97,17 @@ def verdict(x, y, names=("X", "Y")):
     """How X compares with Y (higher is better): "X ahead" when the bootstrap interval of
     P(X > Y) lies above ½ and the exact permutation test gives p ≤ 0.05, "Y ahead" the
     other way round, else "not settled at n = (n, m)"."""
-    low, high = improvement_interval(x, y)
-    p = permutation_p(x, y)
-    if p <= ALPHA and low > 0.5:
-        return f"{names[0]} ahead"
-    if p <= ALPHA and high < 0.5:
-        return f"{names[1]} ahead"
-    return f"not settled at n = {len(x)}, {len(y)}"
+    return ruling(permutation_p(x, y), improvement_interval(x, y), 0.5, names, "ahead",
+                  (len(x), len(y)))
+
+
+def ruling(p, interval, even, names, word, n):
+    """The rule of docs/results/plan.md: p ≤ 0.05 and an interval wholly past `even`."""
+    if p <= ALPHA and interval[0] > even:
+        return f"{names[0]} {word}"
+    if p <= ALPHA and interval[1] < even:
+        return f"{names[1]} {word}"
+    return f"not settled at n = {n[0]}, {n[1]}"
 
 
 def wilson_interval(k, n, z=1.96):
@@ -114,6 +120,56 @@ def wilson_interval(k, n, z=1.96):
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
     return max(0.0, centre - half), min(1.0, centre + half)
+
+
+# --- How far apart a group's runs lie: the width of Fig. 5a's band ---------------------------
+# spread = (1/V) Σ_v sd_i(R_iv): the sd over the seeds i of the validation return R_iv,
+# averaged over the V validations. A statistic of the group, not of a run: its interval
+# resamples the seeds, and two groups are compared by the difference of their spreads.
+def spread_over_seeds(curves):
+    """curves: one row of validation returns per seed, on the same steps."""
+    curves = np.asarray(curves, float)
+    return float(curves.std(axis=0, ddof=1).mean())
+
+
+def spread_interval(curves, level=0.95, seed=0):
+    """Percentile bootstrap interval of the spread, the seeds (rows) resampled. Trap: a
+    resample that draws a seed twice looks less spread, so the interval leans low."""
+    curves = np.asarray(curves, float)
+    rng = np.random.default_rng(seed)
+    values = [spread_over_seeds(curves[rng.integers(0, len(curves), len(curves))])
+              for _ in range(BOOTSTRAP)]
+    low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
+    return float(low), float(high)
+
+
+def spread_difference_interval(a, b, level=0.95, seed=0):
+    """Bootstrap interval of spread(A) − spread(B), each group's seeds resampled on their own."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    rng = np.random.default_rng(seed)
+    values = [spread_over_seeds(a[rng.integers(0, len(a), len(a))])
+              - spread_over_seeds(b[rng.integers(0, len(b), len(b))]) for _ in range(BOOTSTRAP)]
+    low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
+    return float(low), float(high)
+
+
+def spread_permutation_p(a, b):
+    """Exact two-sided permutation test of equal spreads: the share of all splits of the
+    n + m runs into groups of n and m whose spreads differ at least as much as observed."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    pooled, n = np.concatenate([a, b]), len(a)
+    observed = abs(spread_over_seeds(a) - spread_over_seeds(b))
+    diffs = [abs(spread_over_seeds(pooled[list(split)])
+                 - spread_over_seeds(np.delete(pooled, split, axis=0)))
+             for split in itertools.combinations(range(len(pooled)), n)]
+    return float(np.mean(np.array(diffs) >= observed - 1e-12))
+
+
+def spread_verdict(a, b, names=("X", "Y")):
+    """"X wider" when the interval of spread(X) − spread(Y) lies above 0 and the
+    permutation test gives p ≤ 0.05, "Y wider" the other way round, else not settled."""
+    return ruling(spread_permutation_p(a, b), spread_difference_interval(a, b), 0.0, names,
+                  "wider", (len(a), len(b)))
 
 
 # --- What a training run is summed up by: its validation rows (progress.csv) ------------------

@@ -124,20 +124,8 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
     width = max(len(name) for name in groups)
     for key, title in (("mean", f"mean validation return, steps {start}-{budget}"),
                        ("share", f"share of validations >= {top}, steps up to {budget}")):
-        print(f"\n{title}")
-        for name, runs in per_run.items():
-            x = [r[key] for r in runs]
-            low, high = stats.bootstrap_interval(x)
-            print(f"  {name:{width}s}  {np.mean(x):6.3f} [{low:6.3f}, {high:6.3f}]  IQM "
-                  f"{stats.iqm(x):6.3f}  seeds: " + " ".join(f"{v:.3f}" for v in x))
-        for a, b in itertools.combinations(per_run, 2):
-            x, y = [r[key] for r in per_run[a]], [r[key] for r in per_run[b]]
-            low, high = stats.improvement_interval(x, y)
-            said = stats.verdict(x, y, (a, b))
-            need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
-            print(f"  P({a} > {b}) = {stats.probability_of_improvement(x, y):.2f} "
-                  f"[{low:.2f}, {high:.2f}], permutation p = {stats.permutation_p(x, y):.3f}: "
-                  f"{said}" + (f" (about {need} seeds per group would settle it)" if need else ""))
+        statistic(title, {name: [r[key] for r in runs] for name, runs in per_run.items()}, width)
+    spread_of_groups(groups, budget, width)
     print(f"\nfirst step >= {top} (within {budget} steps)")
     for name, runs in per_run.items():
         firsts = [r["first"] for r in runs]
@@ -151,3 +139,71 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
         low, high = stats.improvement_interval(x, y)
         print(f"  P({a} there before {b}) = {stats.probability_of_improvement(x, y):.2f} "
               f"[{low:.2f}, {high:.2f}]")
+
+
+def statistic(title, values, width):
+    """One statistic of --compare: per group its mean over the seeds with a bootstrap
+    interval, its IQM and every seed's value; per pair P(X > Y), the permutation p and
+    the verdict (stats.verdict)."""
+    print(f"\n{title}")
+    for name, x in values.items():
+        low, high = stats.bootstrap_interval(x)
+        print(f"  {name:{width}s}  {np.mean(x):6.3f} [{low:6.3f}, {high:6.3f}]  IQM "
+              f"{stats.iqm(x):6.3f}  seeds: " + " ".join(f"{v:.3f}" for v in x))
+    for a, b in itertools.combinations(values, 2):
+        x, y = values[a], values[b]
+        low, high = stats.improvement_interval(x, y)
+        said = stats.verdict(x, y, (a, b))
+        need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
+        print(f"  P({a} > {b}) = {stats.probability_of_improvement(x, y):.2f} "
+              f"[{low:.2f}, {high:.2f}], permutation p = {stats.permutation_p(x, y):.3f}: "
+              f"{said}" + settle_note(need))
+
+
+def compare_goals(goals, episodes):
+    """--goals: the goal rate of each group's final policies on each ramp, compared over
+    seeds as --compare's statistics. goals: {group: {env id: [goals of each policy]}};
+    episodes: {env id: episodes per policy}."""
+    print(f"{len(goals)} group(s): " + ", ".join(f"{name} n = {len(next(iter(g.values())))}"
+                                                for name, g in goals.items())
+          + "; intervals: 95 % bootstrap over seeds (policies), never over pooled episodes")
+    width = max(len(name) for name in goals)
+    for env_id, n in episodes.items():
+        statistic(f"goal rate on {env_id}, {n} episodes per policy",
+                  {name: [k / n for k in g[env_id]] for name, g in goals.items()}, width)
+
+
+def settle_note(need):
+    if need is None:
+        return ""
+    if need > 1000:
+        return " (over 1000 seeds per group would settle it: the difference is small beside the spread)"
+    return f" (about {need} seeds per group would settle it)"
+
+
+def spread_of_groups(groups, budget, width):
+    """--compare's spread over seeds (stats.spread_over_seeds) of each group of two or more
+    runs, and the verdict on each pair: which band of Fig. 5a is wider."""
+    curves = {}
+    for name, runs in groups.items():
+        steps = {tuple(r["step"] for r in rows if r["step"] <= budget) for rows in runs}
+        if len(steps) > 1:
+            raise UsageError(f"{name}: its runs are not validated at the same steps, so "
+                             "their spread over seeds is not defined")
+        if len(runs) > 1:
+            curves[name] = [[r["eval_return"] for r in rows if r["step"] <= budget]
+                            for rows in runs]
+    if not curves:
+        return
+    print(f"\nspread over seeds: sd of the validation return over the seeds, averaged over "
+          f"the validations up to {budget}")
+    for name, c in curves.items():
+        low, high = stats.spread_interval(c)
+        print(f"  {name:{width}s}  {stats.spread_over_seeds(c):6.3f} [{low:6.3f}, {high:6.3f}]")
+    for a, b in itertools.combinations(curves, 2):
+        if len(curves[a][0]) != len(curves[b][0]):
+            continue                       # validated at other steps: no comparison
+        low, high = stats.spread_difference_interval(curves[a], curves[b])
+        print(f"  spread({a}) - spread({b}) [{low:.3f}, {high:.3f}], permutation p = "
+              f"{stats.spread_permutation_p(curves[a], curves[b]):.3f}: "
+              + stats.spread_verdict(curves[a], curves[b], (a, b)))

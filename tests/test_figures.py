@@ -1,4 +1,6 @@
 """figures.py: the summary and the paper's figures, from real run folders; its bad input."""
+from pathlib import Path
+
 import pytest
 
 import figures
@@ -41,6 +43,24 @@ def test_compare_prints_statistics_over_seeds_and_a_verdict_per_pair(runs):
     assert "P(ppo > sac) = " in result.stdout and "not settled at n = 1, 1" in result.stdout
 
 
+def test_goals_counts_each_policys_goals_as_its_kept_rollouts_say(monkeypatch, capsys):
+    # Three episodes of the training ramp per policy (seeds 100-102), where --goals plays
+    # the plan's 20 + 10 + 10; the kept rollouts of the rerun say which ended at the goal.
+    rerun = Path(figures.__file__).parent / "docs" / "results" / "rerun"
+    names = ("sac-s0", "sac-s1")
+    kept = []
+    for name in names:
+        lines = (rerun / "rollouts" / f"{name}.txt").read_text().splitlines()
+        rows = [line.split() for line in lines if line.split()[1:2] in (["100"], ["101"], ["102"])]
+        kept.append(sum(row[4] == "yes" for row in rows[:3]))
+    monkeypatch.setattr(figures, "GOAL_EPISODES", {"Laelaps-Ramp10-v0": 3})
+    figures.goals_of_groups([rerun / "policies" / f"{name}.pt" for name in names])
+    out = capsys.readouterr().out
+    assert "1 group(s): sac n = 2; intervals: 95 % bootstrap over seeds (policies)" in out
+    assert "goal rate on Laelaps-Ramp10-v0, 3 episodes per policy" in out
+    assert f"seeds: {kept[0] / 3:.3f} {kept[1] / 3:.3f}" in out
+
+
 def test_draws_the_papers_figures_from_runs(runs, tmp_path):
     result = run("figures.py", runs / "sac", runs / "ppo", "--fig5a", tmp_path / "fig5a.png",
                  "--fig5b", tmp_path / "fig5b.png")
@@ -70,7 +90,7 @@ def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
 
 # Bad input: one line on stderr, exit status 2, before any rollout or figure.
 BAD_INPUT = [
-    (["{sac}"], "give a figure: --summary, --compare, --fig4, --fig5a, --fig5b, --fig6"),
+    (["{sac}"], "give a figure: --summary, --compare, --goals, --fig4, --fig5a, --fig5b, --fig6"),
     (["{sac}", "--summary", "--budget", "10"], "--budget is an option of --compare"),
     (["{sac}", "--compare", "--budget", "0"], "--budget must be positive"),
     (["{sac}", "--compare", "--budget", "10", "--from", "20"], "--from 20 lies past --budget 10"),

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.summary import summary
+from services.summary import compare, summary
 from services.policies import load_policy, rollout, rollout_env
 from services import run_folder
 from benchmarks import peer_sb3
@@ -127,7 +127,7 @@ RERUN_RUNS = sorted(p.parent for p in RERUN.glob("fig*/*/config.json"))
 
 
 @pytest.mark.parametrize("run", RERUN_RUNS, ids=lambda p: f"{p.parent.name}/{p.name}")
-def test_every_finished_rerun_run_is_portable_complete_and_has_its_policy(run):
+def test_every_finished_rerun_run_is_portable_complete_and_fig5as_have_their_policy(run):
     settings = json.loads((run / "config.json").read_text())
     assert settings["numerics"]["mode"] == "portable"
     assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
@@ -136,6 +136,8 @@ def test_every_finished_rerun_run_is_portable_complete_and_has_its_policy(run):
     assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
                                config["eval_every"]))
     assert config["eval_episodes"] == 10
+    if not run.parent.name.startswith("fig5a"):
+        return                       # Fig. 4's short runs: judged on their curves alone
     name = run.name.replace("-Laelaps-Ramp10-v0", "")
     assert (RERUN / "policies" / f"{name}.pt").exists()
     assert (RERUN / "rollouts" / f"{name}.txt").read_text().count("mean return") == 3
@@ -151,3 +153,12 @@ def test_every_rerun_policy_loads_and_gives_its_kept_first_episode(policy):
     kept = (RERUN / "rollouts" / f"{policy.stem}.txt").read_text().splitlines()
     first = next(line for line in kept if line.split()[:2] == ["0", "100"])
     assert float(first.split()[2]) == pytest.approx(summary["return"], abs=5e-4)
+
+
+def test_lab_7s_comparison_is_the_first_3000_steps_of_the_reruns_sac_seeds(capsys):
+    # docs/labs/07-reproducibility.md quotes `figures.py runs/lab7/* --compare` of three
+    # 3000-step runs, which train exactly as the first 3000 steps of these.
+    lab = (REPORT.parent / "labs" / "07-reproducibility.md").read_text()
+    quoted = re.search(r"judges every run on its first 3000 steps:\n\n```text\n(.*?)```", lab, re.S)
+    compare(sorted((RERUN / "fig5a").glob("sac-*-s[012]")), budget=3000)
+    assert capsys.readouterr().out == quoted.group(1)

@@ -71,6 +71,9 @@ def test_seeds_to_settle_follow_the_normal_approximation():
     assert stats.seeds_to_settle([0, 0.1, 0.2], [10, 10.1, 10.2]) == 4   # an exact test's least
     assert stats.seeds_to_settle([1, 2], [1, 2]) is None
     assert stats.seeds_to_settle([1], [2, 3]) is None
+    # Equal means that float sums give in their last bits are equal: nothing to settle.
+    assert np.mean([0.275, 0.075, 0.1]) != np.mean([0.1, 0.125, 0.225])
+    assert stats.seeds_to_settle([0.275, 0.075, 0.1], [0.1, 0.125, 0.225]) is None
 
 
 def test_a_verdict_needs_both_the_interval_and_the_permutation_test():
@@ -87,3 +90,28 @@ def test_a_run_is_judged_on_its_budget_alone():
     assert got == {"mean": pytest.approx((3.1 + 2.0 + 3.0) / 3), "share": 0.5, "first": 1000.0}
     never = stats.run_statistics(rows[:1], budget=2000, start=0)
     assert never["first"] == math.inf and never["share"] == 0.0
+
+
+def test_the_spread_over_seeds_and_its_permutation_test_counted_by_hand():
+    # Two groups of two runs, three validations each. a: runs at 0 and 2 everywhere, sd √2;
+    # b: both at 1, sd 0. Of the 6 splits of the 4 runs into two pairs, the 2 that keep
+    # {0, 2} together differ by √2; the 4 others pair a 1 with each, spreads equal: p = 2/6.
+    a, b = [[0, 0, 0], [2, 2, 2]], [[1, 1, 1], [1, 1, 1]]
+    assert stats.spread_over_seeds(a) == pytest.approx(math.sqrt(2))
+    assert stats.spread_over_seeds(b) == 0.0
+    assert stats.spread_permutation_p(a, b) == pytest.approx(1 / 3)
+    assert stats.spread_verdict(a, b) == "not settled at n = 2, 2"
+    # The sd is over the seeds at each validation, then averaged: runs that cross count.
+    assert stats.spread_over_seeds([[0, 2], [2, 0]]) == pytest.approx(math.sqrt(2))
+
+
+def test_a_band_three_times_wider_over_five_seeds_is_wider():
+    rng = np.random.default_rng(1)
+    wide, narrow = rng.normal(0, 3, (5, 40)), rng.normal(0, 1, (5, 40))
+    assert stats.spread_permutation_p(wide, narrow) == pytest.approx(2 / 252)  # the least
+    low, high = stats.spread_difference_interval(wide, narrow)
+    assert 0 < low < stats.spread_over_seeds(wide) - stats.spread_over_seeds(narrow) < high
+    assert stats.spread_verdict(wide, narrow, ("wide", "narrow")) == "wide wider"
+    assert stats.spread_verdict(narrow, wide, ("narrow", "wide")) == "wide wider"
+    low, high = stats.spread_interval(wide)
+    assert low < stats.spread_over_seeds(wide) <= high
