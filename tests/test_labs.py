@@ -3,7 +3,9 @@ the code changes.
 
 Training commands run with a small budget (20 steps, a validation every 10), rollouts with
 one episode and videos with 2 frames per simulated second; everything else runs as
-written, in a scratch folder. A lab's `python -m pytest ...` names tests of
+written, in a scratch folder. `python train.py`, `evaluate.py` and `figures.py` run as
+forks of a process that has done their imports (tests/forked.py), the rest in a new
+interpreter. A lab's `python -m pytest ...` names tests of
 this very suite, which run here anyway: the command is checked to select at least one
 (`--collect-only`; pytest exits with 5 when it selects none), not run a second time. The
 same goes for `python -m labs.check N [--build]`: tests/test_lab_exercises.py runs each
@@ -22,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from tests import forked
 from tests.test_lab_exercises import BREAKS, BUILDS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -75,6 +78,11 @@ def test_every_command_of_the_lab_runs(lab, tmp_path):
         if command.startswith("python -m labs.check"):
             assert command in LAB_CHECKS, f"{command}: test_lab_exercises.py never runs it"
             continue
-        result = subprocess.run(fast(command, tmp_path), cwd=tmp_path, env=env, capture_output=True,
-                                text=True, timeout=300)
+        words = fast(command, tmp_path)
+        script = Path(words[1]).name
+        if words[1] == str(ROOT / script) and script in forked.SCRIPTS:
+            result = forked.run(script, *words[2:], cwd=tmp_path)   # the command, less start-up
+        else:
+            result = subprocess.run(words, cwd=tmp_path, env=env, capture_output=True, text=True,
+                                    timeout=300)
         assert result.returncode == 0, f"{command}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}"

@@ -478,7 +478,7 @@ def test_a_resume_goes_on_in_the_numerics_the_run_began_with(tmp_path):
     assert other.returncode == 2
     assert other.stderr.strip().splitlines()[-1].startswith(
         f"error: {run} was trained with {made} numerics: resume it ")
-    assert resume_in(made, run).returncode == 0
+    assert train("--resume", run, "--steps", "20").returncode == 0     # a fork: the suite's mode
 
 
 def test_a_run_made_before_runs_recorded_their_numerics_resumes_only_natively(tmp_path):
