@@ -19,7 +19,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 LABS = sorted((ROOT / "docs" / "labs").glob("0*.md"))
 ANSWERS = ROOT / "docs" / "labs" / "answers"
-NOT_COPIED = shutil.ignore_patterns(".git", "runs", "__pycache__", ".pytest_cache", ".venv")
+# __pycache__ is copied: copytree keeps each file's mtime, so the compiled modules stay valid
+# for every file but the one a break changes, which is compiled again.
+NOT_COPIED = shutil.ignore_patterns(".git", "runs", ".pytest_cache", ".venv")
 
 
 def lab_number(page):

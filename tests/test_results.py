@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.summary import compare, summary
-from services.policies import load_policy, rollout, rollout_env
+from services.summary import compare, compare_goals, group_by_algo, summary
+from services.policies import GOAL_EPISODES, load_policy, rollout, rollout_env
 from services import run_folder
 from benchmarks import peer_sb3
 
@@ -162,3 +162,41 @@ def test_lab_7s_comparison_is_the_first_3000_steps_of_the_reruns_sac_seeds(capsy
     quoted = re.search(r"judges every run on its first 3000 steps:\n\n```text\n(.*?)```", lab, re.S)
     compare(sorted((RERUN / "fig5a").glob("sac-*-s[012]")), budget=3000)
     assert capsys.readouterr().out == quoted.group(1)
+
+
+# --- The rerun so far (docs/results/rerun/README.md): its blocks, from its kept files ------------
+RERUN_PAGE = RERUN / "README.md"
+
+
+def quoted_block(kind, name):
+    match = re.search(rf"<!-- {kind}: {name} -->\n```text\n(.*?)```", RERUN_PAGE.read_text(), re.S)
+    assert match, f"no {kind} block for {name} in {RERUN_PAGE}"
+    return match.group(1)
+
+
+def kept_goals(runs):
+    """{group: {env id: [goals of each run's final policy]}}, from its kept rollouts."""
+    counts = {}
+    for label, members in group_by_algo(runs).items():
+        counts[label] = {env_id: [] for env_id in GOAL_EPISODES}
+        for run in members:
+            text = (RERUN / "rollouts" / f"{run.name.replace('-Laelaps-Ramp10-v0', '')}.txt").read_text()
+            for env_id, n, k in re.findall(r"^(Laelaps-\S+): (\d+) episode\(s\)\n.*?reached the goal "
+                                           r"(\d+)/", text, re.S | re.M):
+                assert int(n) == GOAL_EPISODES[env_id], run.name
+                counts[label][env_id].append(int(k))
+    return counts
+
+
+@pytest.mark.parametrize("experiment", ["fig5a"])
+def test_the_reruns_comparison_is_what_figures_prints_from_its_runs(experiment, capsys):
+    compare(sorted((RERUN / experiment).iterdir()))
+    assert capsys.readouterr().out == quoted_block("compare", experiment)
+
+
+@pytest.mark.parametrize("experiment", ["fig5a"])
+def test_the_reruns_goal_rates_are_those_of_its_kept_rollouts(experiment, capsys):
+    # What `figures.py POLICIES --goals` prints: the same episodes, counted from the
+    # rollouts kept beside each policy (tests/test_figures.py checks --goals counts as they do).
+    compare_goals(kept_goals(sorted((RERUN / experiment).iterdir())), GOAL_EPISODES)
+    assert capsys.readouterr().out == quoted_block("goals", experiment)

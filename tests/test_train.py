@@ -481,16 +481,18 @@ def test_a_resume_goes_on_in_the_numerics_the_run_began_with(tmp_path):
     assert train("--resume", run, "--steps", "20").returncode == 0     # a fork: the suite's mode
 
 
-def test_a_run_made_before_runs_recorded_their_numerics_resumes_only_natively(tmp_path):
+def test_a_run_made_before_runs_recorded_their_numerics_resumes_only_natively(tmp_path, capsys,
+                                                                             monkeypatch):
     run = tmp_path / "run"
     assert tiny_run("sac", run, steps=10).returncode == 0
     settings = json.loads((run / "config.json").read_text())
     del settings["numerics"]
     (run / "config.json").write_text(json.dumps(settings))
-    portable = resume_in("portable", run)
-    assert portable.returncode == 2
+    monkeypatch.setenv(numerics.VARIABLE, "portable")       # refused before any work: in-process
+    code, err = refused(["--resume", run, "--steps", "20"], capsys)
+    assert code == 2
     assert "was trained with native numerics (it was made before runs recorded it): resume " \
-           "it with --native" in portable.stderr
+           "it with --native" in err
     native = resume_in("portable", run, "--native")          # the flag a user would add
     assert native.returncode == 0, native.stderr[-2000:]
 
