@@ -46,7 +46,8 @@ def main(argv=None):
     args = parser().parse_args(argv)
     marks = f"lab{args.lab} and {'' if args.build else 'not '}build"
     # addopts cleared: the default run's `-m 'not slow and not build'` would hide them.
-    options = ["-o", "addopts=", "-p", "no:cacheprovider", "-q", "-rN", "--tb=no",
+    options = ["-o", "addopts=", "-p", "no:cacheprovider", "-p", "no:hypothesispytest",
+               "-p", "no:benchmark", "-q", "-rN", "--tb=no",
                "--assert=plain", "-m", marks]
     # Only the files that name the lab's marker are collected, not the whole suite.
     files = [str(f) for f in sorted(TESTS.glob("test_*.py"))

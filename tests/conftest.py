@@ -17,12 +17,13 @@ import torch
 torch.set_num_threads(1)
 
 # Seconds per file in one run of the suite on 2 cores (python -m pytest -n auto
-# --durations=0, summed per file); every file not named here takes under 15 s.
-LONGEST_FIRST = ("test_labs.py",           # 110 s
-                 "test_lab_exercises.py",  # 73 s
-                 "test_cluster.py",        # 70 s
-                 "test_train.py",          # 51 s
-                 "test_run_folder.py")     # 29 s
+# --durations=0, summed per file; a 2-core AMD EPYC); every file not named here takes
+# under 40 s.
+LONGEST_FIRST = ("test_train.py",          # 156 s
+                 "test_lab_exercises.py",  # 154 s
+                 "test_cluster.py",        # 121 s
+                 "test_labs.py",           # 115 s
+                 "test_run_folder.py")     # 78 s
 
 
 def pytest_collection_modifyitems(items):
