@@ -3,6 +3,7 @@
     python figures.py RUNS --summary                    # first step at the top, best, last
     python figures.py RUNS --compare                    # statistics and verdicts over seeds
     python figures.py POLICIES --goals                  # final policies' goal rates, over seeds
+    python figures.py RUNS --compare --goals --csv s.csv  # and their per-seed values
     python figures.py RUNS --fig5a fig5a.png            # learning curves: mean, band (--band)
     python figures.py runs/fig4a/* --fig4 fig4a.png     # one curve per value of a --sweep
     python figures.py RUNS --fig5b fig5b.png            # CoM paths on the varying ramp
@@ -34,7 +35,8 @@ from services.cli import (UsageError, as_command, check_episode_options, env_for
 from services.policies import (GOAL_EPISODES, goals, is_policy_file, load_policy,
                                read_run_or_policy, rollout, rollout_env)
 from services.run_folder import read_settings
-from services.summary import compare, compare_goals, group_by_algo, group_by_setting, summary
+from services.summary import (compare, compare_goals, group_by_algo, group_by_setting, summary,
+                              write_per_seed)
 
 RH = envs.LEG_NAMES.index("RH")     # the right hind leg of Fig. 6b
 
@@ -67,15 +69,20 @@ def fig5a_references(run_dirs):
 # --- Figs. 5b and 6 and the goal rates: rollouts of the final policies ------------------
 def goals_of_groups(sources):
     """--goals: each final policy's goals on the three ramps (GOAL_EPISODES), grouped by
-    algorithm and variant, compared over seeds (summary.compare_goals)."""
+    algorithm and variant, compared over seeds (summary.compare_goals); returns each
+    source's goals: {source: {"group", "seed", "goals_ENV": count}}."""
     groups = {}
     for source in sources:
         settings = read_run_or_policy(source)
         groups.setdefault(variant_label(settings["algo"], settings["config"]), []).append(source)
-    counts = {name: {env_id: [goals(source, env_id, n) for source in members]
-                     for env_id, n in GOAL_EPISODES.items()}
-              for name, members in sorted(groups.items())}
-    compare_goals(counts, GOAL_EPISODES)
+    per_source = {source: {"group": name, "seed": read_run_or_policy(source)["config"].seed,
+                           **{f"goals_{env_id}": goals(source, env_id, n)
+                              for env_id, n in GOAL_EPISODES.items()}}
+                  for name, members in sorted(groups.items()) for source in members}
+    compare_goals({name: {env_id: [per_source[s][f"goals_{env_id}"] for s in members]
+                          for env_id in GOAL_EPISODES}
+                   for name, members in sorted(groups.items())}, GOAL_EPISODES)
+    return per_source
 
 
 def fig5b(run_dirs, path, env_id, seed):
@@ -132,6 +139,9 @@ def parser():
     p.add_argument("--goals", action="store_true",
                    help="goal rates of the final policies of RUNS (or policy files) on the "
                         "three ramps, compared over seeds per group as --compare's statistics")
+    p.add_argument("--csv", metavar="FILE",
+                   help="--compare, --goals: also write their per-seed values, one row per "
+                        "group and seed")
     p.add_argument("--budget", type=int, metavar="STEPS",
                    help="--compare: judge every run on its first STEPS steps (default: the "
                         "shortest run's length)")
@@ -170,12 +180,14 @@ def check_args(args):
             raise UsageError(f"{option} is an option of --compare: give it")
         if value is not None and value < (1 if option == "--budget" else 0):
             raise UsageError(f"{option} must be {'positive' if option == '--budget' else 'non-negative'}")
+    if args.csv and not (args.compare or args.goals):
+        raise UsageError("--csv writes the values of --compare or --goals: give one of them")
     if args.budget and args.start is not None and args.start > args.budget:
         raise UsageError(f"--from {args.start} lies past --budget {args.budget}")
     if args.fig6 and len(args.runs) != 1:
         raise UsageError("--fig6 takes one run folder")
     outputs = [(option, path) for option, path in (
-        ("--fig4", args.fig4), ("--fig5a", args.fig5a), ("--fig5b", args.fig5b),
+        ("--csv", args.csv), ("--fig4", args.fig4), ("--fig5a", args.fig5a), ("--fig5b", args.fig5b),
         ("--fig6", args.fig6 and f"{args.fig6}a.png"),
         ("--fig6", args.fig6 and f"{args.fig6}b.png")) if path]
     for option, path in outputs:
@@ -208,10 +220,16 @@ def draw(args):
     check_args(args)
     if args.summary:
         summary(args.runs)
-    if args.compare:
-        compare(args.runs, args.budget, args.start)
-    if args.goals:
-        goals_of_groups(args.runs)
+    # The per-seed values, one row per group and seed: a run folder's statistics and its
+    # exported policy's goals (or the run folder's own) meet in one row.
+    per_seed = {}
+    for asked, values_of in ((args.compare, lambda: compare(args.runs, args.budget, args.start)),
+                             (args.goals, lambda: goals_of_groups(args.runs))):
+        for values in (values_of().values() if asked else ()):
+            per_seed.setdefault((values["group"], values["seed"]), {}).update(values)
+    if args.csv:
+        write_per_seed(args.csv, per_seed)
+        print(f"wrote {args.csv}")
     for path, groups, extra in ((args.fig5a, group_by_algo, fig5a_references),
                                 (args.fig4, group_by_setting, lambda runs: {})):
         if path:

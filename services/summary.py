@@ -110,9 +110,10 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
     95 % interval over the seeds, and its IQM; per pair of groups: P(X > Y) with its
     interval, the exact permutation p, the verdict and, where not settled, the seeds that
     would settle it. budget: the steps every run is judged on (default: the shortest
-    run's); start: where the mean validation return begins (default: a quarter of it)."""
-    groups = {name: [run_folder.read_progress(d) for d in dirs]
-              for name, dirs in comparison_groups(run_dirs).items()}
+    run's); start: where the mean validation return begins (default: a quarter of it).
+    Returns each run's values: {run_dir: {"group", "seed", statistic: value}}."""
+    members = comparison_groups(run_dirs)
+    groups = {name: [run_folder.read_progress(d) for d in dirs] for name, dirs in members.items()}
     budget = budget or int(min(rows[-1]["step"] for runs in groups.values() for rows in runs))
     start = budget // 4 if start is None else start
     per_run = {name: [stats.run_statistics(rows, budget, start, top) for rows in runs]
@@ -139,6 +140,10 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
         low, high = stats.improvement_interval(x, y)
         print(f"  P({a} there before {b}) = {stats.probability_of_improvement(x, y):.2f} "
               f"[{low:.2f}, {high:.2f}]")
+    return {run_dir: {"group": name, "seed": read_settings(run_dir)["config"].seed,
+                      "mean_return": s["mean"], "share_at_top": s["share"],
+                      "first_at_top": s["first"]}
+            for name, dirs in members.items() for run_dir, s in zip(dirs, per_run[name])}
 
 
 def statistic(title, values, width):
@@ -207,3 +212,15 @@ def spread_of_groups(groups, budget, width):
         print(f"  spread({a}) - spread({b}) [{low:.3f}, {high:.3f}], permutation p = "
               f"{stats.spread_permutation_p(curves[a], curves[b]):.3f}: "
               + stats.spread_verdict(curves[a], curves[b], (a, b)))
+
+
+def write_per_seed(path, rows):
+    """--csv: the values behind --compare and --goals, one row per group and seed, from
+    {(group, seed): {column: value}}; "first_at_top" of a run that never got there is
+    "never"; a value one of the two did not give is left empty."""
+    columns = list(dict.fromkeys(k for row in rows.values() for k in row))
+    lines = [",".join(columns)]
+    for row in rows.values():
+        lines.append(",".join("never" if row.get(c) == math.inf else str(row.get(c, ""))
+                              for c in columns))
+    run_folder.write_atomically(path, "\n".join(lines) + "\n")

@@ -33,14 +33,22 @@ def test_summary_reports_each_run_and_each_algorithm(runs):
     assert "sac: reached 3.0 in" in result.stdout and "ppo: reached 3.0 in" in result.stdout
 
 
-def test_compare_prints_statistics_over_seeds_and_a_verdict_per_pair(runs):
-    result = run("figures.py", runs / "sac", runs / "ppo", "--compare", "--budget", 20)
+def test_compare_prints_statistics_over_seeds_and_a_verdict_per_pair(runs, tmp_path):
+    csv = tmp_path / "per-seed.csv"
+    result = run("figures.py", runs / "sac", runs / "ppo", "--compare", "--budget", 20,
+                 "--csv", csv)
     assert result.returncode == 0, result.stderr
     assert "2 group(s): ppo n = 1, sac n = 1; every run judged on its first 20 steps" \
         in result.stdout
     assert "mean validation return, steps 5-20" in result.stdout
     # One seed against one: the permutation test cannot go below 1, nothing is settled.
     assert "P(ppo > sac) = " in result.stdout and "not settled at n = 1, 1" in result.stdout
+    # The per-seed values behind it, one row per group and seed, as printed.
+    header, *rows = csv.read_text().splitlines()
+    assert header == "group,seed,mean_return,share_at_top,first_at_top"
+    assert [row.split(",")[:2] for row in rows] == [["ppo", "0"], ["sac", "0"]]
+    mean_ppo = float(rows[0].split(",")[2])
+    assert f"ppo  {mean_ppo:6.3f} [" in result.stdout
 
 
 def test_goals_counts_each_policys_goals_as_its_kept_rollouts_say(monkeypatch, capsys):
@@ -54,7 +62,9 @@ def test_goals_counts_each_policys_goals_as_its_kept_rollouts_say(monkeypatch, c
         rows = [line.split() for line in lines if line.split()[1:2] in (["100"], ["101"], ["102"])]
         kept.append(sum(row[4] == "yes" for row in rows[:3]))
     monkeypatch.setattr(figures, "GOAL_EPISODES", {"Laelaps-Ramp10-v0": 3})
-    figures.goals_of_groups([rerun / "policies" / f"{name}.pt" for name in names])
+    counted = figures.goals_of_groups([rerun / "policies" / f"{name}.pt" for name in names])
+    assert [v["goals_Laelaps-Ramp10-v0"] for v in counted.values()] == kept
+    assert [(v["group"], v["seed"]) for v in counted.values()] == [("sac", 0), ("sac", 1)]
     out = capsys.readouterr().out
     assert "1 group(s): sac n = 2; intervals: 95 % bootstrap over seeds (policies)" in out
     assert "goal rate on Laelaps-Ramp10-v0, 3 episodes per policy" in out
@@ -92,6 +102,7 @@ def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
 BAD_INPUT = [
     (["{sac}"], "give a figure: --summary, --compare, --goals, --fig4, --fig5a, --fig5b, --fig6"),
     (["{sac}", "--summary", "--budget", "10"], "--budget is an option of --compare"),
+    (["{sac}", "--summary", "--csv", "s.csv"], "--csv writes the values of --compare or --goals"),
     (["{sac}", "--compare", "--budget", "0"], "--budget must be positive"),
     (["{sac}", "--compare", "--budget", "10", "--from", "20"], "--from 20 lies past --budget 10"),
     (["nowhere", "--summary"], "is not a run folder"),

@@ -8,6 +8,7 @@ rolls out. The Stable-Baselines3 peer's runs (progress.csv only) are summarised 
 way by benchmarks/peer_sb3.py.
 """
 import json
+import math
 import re
 from pathlib import Path
 
@@ -192,6 +193,32 @@ def kept_goals(runs):
 def test_the_reruns_comparison_is_what_figures_prints_from_its_runs(experiment, capsys):
     compare(sorted((RERUN / experiment).iterdir()))
     assert capsys.readouterr().out == quoted_block("compare", experiment)
+
+
+def kept_csv(path):
+    header, *rows = path.read_text().splitlines()
+    return [dict(zip(header.split(","), row.split(","))) for row in rows]
+
+
+@pytest.mark.parametrize("experiment", ["fig5a"])
+def test_the_reruns_per_seed_files_hold_what_its_runs_and_rollouts_give(experiment, capsys):
+    # fig5a.csv: `figures.py RUNS --compare --csv`; fig5a-goals.csv: `figures.py POLICIES
+    # --goals --csv`, here counted from the kept rollouts of the same policies.
+    runs = sorted((RERUN / experiment).iterdir())
+    values = compare(runs)
+    capsys.readouterr()
+    assert kept_csv(RERUN / f"{experiment}.csv") == [
+        {"group": v["group"], "seed": str(v["seed"]), "mean_return": str(v["mean_return"]),
+         "share_at_top": str(v["share_at_top"]),
+         "first_at_top": "never" if v["first_at_top"] == math.inf else str(v["first_at_top"])}
+        for v in values.values()]
+    goals = kept_goals(runs)
+    seeds = {label: [values[run]["seed"] for run in members]
+             for label, members in group_by_algo(runs).items()}
+    assert kept_csv(RERUN / f"{experiment}-goals.csv") == [
+        {"group": label, "seed": str(seed),
+         **{f"goals_{env_id}": str(goals[label][env_id][k]) for env_id in GOAL_EPISODES}}
+        for label in goals for k, seed in enumerate(seeds[label])]
 
 
 @pytest.mark.parametrize("experiment", ["fig5a"])
