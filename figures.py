@@ -71,11 +71,11 @@ def goals_of_groups(sources):
     """--goals: each final policy's goals on the three ramps (GOAL_EPISODES), grouped by
     algorithm and variant, compared over seeds (summary.compare_goals); returns each
     source's goals: {source: {"group", "seed", "goals_ENV": count}}."""
+    settings = {source: read_run_or_policy(source) for source in sources}
     groups = {}
-    for source in sources:
-        settings = read_run_or_policy(source)
-        groups.setdefault(variant_label(settings["algo"], settings["config"]), []).append(source)
-    per_source = {source: {"group": name, "seed": read_run_or_policy(source)["config"].seed,
+    for source, s in settings.items():
+        groups.setdefault(variant_label(s["algo"], s["config"]), []).append(source)
+    per_source = {source: {"group": name, "seed": settings[source]["config"].seed,
                            **{f"goals_{env_id}": goals(source, env_id, n)
                               for env_id, n in GOAL_EPISODES.items()}}
                   for name, members in sorted(groups.items()) for source in members}
