@@ -54,12 +54,14 @@ AUTHORS_DDPG = {"authors' DDPG (their figure, 0.2 rad ramp)":
 SAC_CLAIM = {"paper: SAC at the top after 8K steps": 8000}
 
 
-def fig5a_references(run_dirs):
+def fig5a_references(run_dirs, budget=None):
     """What Fig. 5a draws beside these runs: the references that concern their algorithms
-    and steps, and the baselines' levels if every run validates on their episodes."""
+    and steps (up to budget), and the baselines' levels if every run validates on their
+    episodes."""
     settings = [read_settings(run_dir) for run_dir in run_dirs]
     algorithms = {s["algo"] for s in settings}
     last = max(run_folder.read_progress(run_dir)[-1]["step"] for run_dir in run_dirs)
+    last = min(last, budget or last)
     levels = [baselines.validation_levels(s["env"], s["config"].eval_episodes) for s in settings]
     return {"references": AUTHORS_DDPG if "ddpg" in algorithms else {},
             "marks": SAC_CLAIM if "sac" in algorithms and last >= 8000 else {},
@@ -144,7 +146,7 @@ def parser():
                         "group and seed")
     p.add_argument("--budget", type=int, metavar="STEPS",
                    help="--compare: judge every run on its first STEPS steps (default: the "
-                        "shortest run's length)")
+                        "shortest run's length); --fig4, --fig5a: draw those steps")
     p.add_argument("--from", dest="start", type=int, metavar="STEP",
                    help="--compare: the mean validation return from STEP on (default: a "
                         "quarter of the budget)")
@@ -175,9 +177,11 @@ def check_args(args):
         raise UsageError("give a figure: " + ", ".join(f"--{name}" for name in FIGURES))
     if args.band and not (args.fig5a or args.fig4):
         raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
+    if args.budget is not None and not (args.compare or args.fig4 or args.fig5a):
+        raise UsageError("--budget is an option of --compare, --fig4 and --fig5a: give one of them")
+    if args.start is not None and not args.compare:
+        raise UsageError("--from is an option of --compare: give it")
     for option, value in (("--budget", args.budget), ("--from", args.start)):
-        if value is not None and not args.compare:
-            raise UsageError(f"{option} is an option of --compare: give it")
         if value is not None and value < (1 if option == "--budget" else 0):
             raise UsageError(f"{option} must be {'positive' if option == '--budget' else 'non-negative'}")
     if args.csv and not (args.compare or args.goals):
@@ -231,11 +235,11 @@ def draw(args):
         write_per_seed(args.csv, per_seed)
         print(f"wrote {args.csv}")
     for path, groups, extra in ((args.fig5a, group_by_algo, fig5a_references),
-                                (args.fig4, group_by_setting, lambda runs: {})):
+                                (args.fig4, group_by_setting, lambda runs, budget: {})):
         if path:
             try:
                 plots.learning_curves(groups(args.runs), path, band=args.band or "range",
-                                      **extra(args.runs))
+                                      budget=args.budget, **extra(args.runs, args.budget))
             except ValueError as err:       # the runs share no validation step
                 raise UsageError(f"{path}: {err}") from None
             print(f"wrote {path}")

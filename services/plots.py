@@ -87,27 +87,34 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
     run_folder.write_atomically(path, png.getvalue())   # never half a file, even at Ctrl-C
 
 
+def validation_curves(run_dirs, budget=None):
+    """One (steps, validation returns) pair per run folder, up to step budget if given."""
+    rows = [[r for r in run_folder.read_progress(d) if budget is None or r["step"] <= budget]
+            for d in run_dirs]
+    return [([r["step"] for r in run], [r["eval_return"] for r in run]) for run in rows]
+
+
 def learning_curves(groups, path, title="Validation return", references=None, marks=None,
-                    levels=None, band="range"):
+                    levels=None, band="range", budget=None):
     """Fig. 5a: for each group (label -> list of run folders), the mean over runs vs steps,
     with a band: "range", from the lowest to the highest run (inside what the runs
     reached), or "t", the 95 % t interval of the mean (mean_and_band).
 
     references: label -> (steps, returns), curves from elsewhere drawn as dotted points;
     marks: label -> step, a vertical line each (a claim's "after N steps");
-    levels: label -> return, a horizontal line each (a baseline on the same episodes).
+    levels: label -> return, a horizontal line each (a baseline on the same episodes);
+    budget: draw the validations up to this step (default: every one).
     """
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for label, run_dirs in groups.items():
-        runs = [run_folder.read_progress(d) for d in run_dirs]
-        curves = [([row["step"] for row in r], [row["eval_return"] for row in r]) for r in runs]
+        curves = validation_curves(run_dirs, budget)
         if band == "t":
             steps, mean, half = mean_and_band(curves)
             low, high = mean - half, mean + half
         else:
             steps, values = aligned(curves)
             mean, low, high = values.mean(axis=0), values.min(axis=0), values.max(axis=0)
-        line, = ax.plot(steps, mean, label=f"{label} ({len(runs)} run{'s' * (len(runs) > 1)})")
+        line, = ax.plot(steps, mean, label=f"{label} ({len(curves)} run{'s' * (len(curves) > 1)})")
         ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
     for label, (steps, returns) in (references or {}).items():
         ax.plot(steps, returns, "k:o", markersize=3, label=label)

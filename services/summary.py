@@ -29,7 +29,10 @@ def group_by_algo(run_dirs):
 
 
 def group_by_setting(run_dirs):
-    """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps)."""
+    """Runs grouped by the config fields they differ in, the seed apart (Fig. 4's sweeps).
+    The run's length (total_steps) is no setting either: no update reads it, so a run's
+    first 4000 steps are the same whether it stops there or at 20K (the plan's Fig. 4 takes
+    its default setting from the Fig. 5a runs); --budget cuts them to one length."""
     configs = {}
     for run_dir in run_dirs:
         settings = read_settings(run_dir)
@@ -39,7 +42,7 @@ def group_by_setting(run_dirs):
         raise UsageError(f"--fig4 compares runs of one algorithm, not {', '.join(names)}; "
                          "use --fig5a")
     first = next(iter(configs.values()))
-    fields = [k for k in first if k != "seed"
+    fields = [k for k in first if k not in ("seed", "total_steps")
               and len({json.dumps(c.get(k)) for c in configs.values()}) > 1]
     if not fields:
         raise UsageError("--fig4: the runs differ in nothing but the seed; use --fig5a")

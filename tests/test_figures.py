@@ -82,12 +82,27 @@ def test_draws_the_papers_figures_from_runs(runs, tmp_path):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
 
 
+def test_a_budget_cuts_the_drawn_curves_to_their_first_steps(runs):
+    # --fig4 and --fig5a with --budget draw what --compare judges: the steps up to it.
+    from services.plots import validation_curves
+    assert [steps for steps, _ in validation_curves([runs / "sac", runs / "ppo"])] == [[10, 20]] * 2
+    (steps, returns), = validation_curves([runs / "sac"], budget=15)
+    assert steps == [10] and len(returns) == 1
+
+
 def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
     a500 = fake_run(tmp_path / "a", inv_alpha=500.0)
     a15 = fake_run(tmp_path / "b", inv_alpha=15.0)
     a15_s1 = fake_run(tmp_path / "c", inv_alpha=15.0, seed=1)
     groups = group_by_setting([a500, a15, a15_s1])
     assert groups == {"inv_alpha=15.0": [a15, a15_s1], "inv_alpha=500.0": [a500]}   # numeric order
+
+
+def test_fig4_takes_a_longer_run_of_the_same_setting_into_its_group(tmp_path):
+    # The plan's Fig. 4b: Adam's runs are the first 4000 steps of the 20K-step Fig. 5a runs.
+    sgd = fake_run(tmp_path / "sgd", algo="ddpg", optimizer="sgd", total_steps=4000)
+    adam = fake_run(tmp_path / "adam", algo="ddpg", total_steps=20_000)
+    assert group_by_setting([sgd, adam]) == {"optimizer=adam": [adam], "optimizer=sgd": [sgd]}
 
 
 def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
@@ -101,7 +116,8 @@ def test_fig4_refuses_runs_that_differ_only_in_seed_or_algorithm(tmp_path):
 # Bad input: one line on stderr, exit status 2, before any rollout or figure.
 BAD_INPUT = [
     (["{sac}"], "give a figure: --summary, --compare, --goals, --fig4, --fig5a, --fig5b, --fig6"),
-    (["{sac}", "--summary", "--budget", "10"], "--budget is an option of --compare"),
+    (["{sac}", "--summary", "--budget", "10"], "--budget is an option of --compare, --fig4"),
+    (["{sac}", "--fig5a", "{tmp}/f.png", "--from", "10"], "--from is an option of --compare"),
     (["{sac}", "--summary", "--csv", "s.csv"], "--csv writes the values of --compare or --goals"),
     (["{sac}", "--compare", "--budget", "0"], "--budget must be positive"),
     (["{sac}", "--compare", "--budget", "10", "--from", "20"], "--from 20 lies past --budget 10"),
