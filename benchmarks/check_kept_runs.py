@@ -4,7 +4,9 @@ and compare the rows, every column but the wall clock's, bit for bit.
 A run made in portable numerics (config.json's "numerics") must come back on every x86-64
 CPU with AVX2 and FMA; one made natively comes back only on a CPU like the one that made it,
 and is reported as such without retraining. By default one run of each experiment folder
-under docs/results/runs/ (the first seed's), its first 1000 steps: two validation rows.
+of the rerun (docs/results/rerun/, the verdicts' runs) and of the earlier runs
+(docs/results/runs/), per algorithm the first by name, its first 1000 steps: two
+validation rows.
 
 Usage, from the repository root:
     python -m benchmarks.check_kept_runs [--steps 1000] [RUN_DIR ...]
@@ -28,13 +30,17 @@ from services import run_folder  # noqa: E402
 from algos import ALGOS  # noqa: E402
 from algos.training_run import WALL_CLOCK
 
-KEPT = Path(__file__).resolve().parents[1] / "docs" / "results" / "runs"
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+KEPT = (RESULTS / "rerun", RESULTS / "runs")
 
 
 def default_sample():
-    """The first run folder (by name) of each experiment under docs/results/runs/."""
-    return [sorted(p.parent for p in experiment.glob("*/config.json"))[0]
-            for experiment in sorted(KEPT.iterdir()) if any(experiment.glob("*/config.json"))]
+    """Of each experiment folder of KEPT, per algorithm the first run folder by name."""
+    first = {}
+    for kept in KEPT:
+        for run in sorted(p.parent for p in kept.glob("*/*/config.json")):
+            first.setdefault((run.parent, run.name.split("-")[0]), run)
+    return list(first.values())
 
 
 def check(run_dir, steps):

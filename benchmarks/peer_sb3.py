@@ -15,7 +15,7 @@ Where SB3 differs from the paper, SB3's own way is kept, because that is what it
     1e-4);
   - PPO: SB3 clips each gradient step's norm at 0.5 (ours: off).
 
-Optional dependency: pip install stable-baselines3 (2.9.2 was used; docs/results.md).
+Optional dependency: pip install stable-baselines3 (2.9.2 was used; docs/results/earlier.md).
 
 Usage, from the repository root:
     python -m benchmarks.peer_sb3 [--algo sac ddpg ppo] [--seeds 0] [--workers 2]

@@ -1,12 +1,13 @@
-"""docs/results.md agrees with the run files it reports, and those files are complete.
+"""docs/results.md, the study's verdicts, agrees with the kept runs of its rerun.
 
-The report quotes `python figures.py RUNS --summary` for each experiment; these tests
-recompute every quoted summary from docs/results/runs/, so a number in the report cannot
-drift away from the data that anyone can redraw the figures from. The final policy of
-each Fig. 5a run is kept as a policy file (docs/results/policies/): each one loads and
-rolls out. The Stable-Baselines3 peer's runs (progress.csv only) are summarised the same
-way by benchmarks/peer_sb3.py.
+Every run of the rerun (docs/results/plan.md) is kept under docs/results/rerun/ as
+config.json and progress.csv, a Fig. 5a run with its final policy and that policy's rollouts
+on the three ramps. These tests check that every kept run is portable and complete, that
+each policy plays its kept first episode again, and recompute from those files every
+comparison, per-seed file and table the page quotes, so a number on the page cannot drift
+from the data anyone can redraw the figures from.
 """
+import functools
 import json
 import math
 import re
@@ -15,111 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.summary import compare, compare_goals, group_by_algo, summary
+from services.summary import compare, compare_goals, group_by_algo, group_by_setting
 from services.policies import GOAL_EPISODES, load_policy, rollout, rollout_env
-from services import run_folder
-from benchmarks import peer_sb3
+from services import run_folder, stats
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
-EXPERIMENTS = {"fig5a": 9, "fig4a": 5, "fig4b": 3, "diag": 1,   # experiment -> its runs
-               "fig5a-authors": 9, "ablation": 7, "fig4a-authors": 5, "fig4b-authors": 3,
-               "ablation-ddpg": 4, "ablation-ppo": 3}
-# Summaries of a part of an experiment's runs: name -> (experiment, run-name prefix).
-PARTS = {"fig5a-authors-sac": ("fig5a-authors", "sac-")}
-POLICIES = RESULTS / "policies"
-
-
-def runs_of(experiment):
-    return sorted((RESULTS / "runs" / experiment).iterdir())
-
-
-def quoted_summary(name):
-    # In results.md each summary is a fenced block right after "<!-- summary: NAME -->".
-    match = re.search(rf"<!-- summary: {name} -->\n```text\n(.*?)```", REPORT.read_text(), re.S)
-    assert match, f"no summary block for {name} in {REPORT.name}"
-    return match.group(1)
-
-
-@pytest.mark.parametrize("experiment, n_runs", EXPERIMENTS.items())
-def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
-    runs = runs_of(experiment)
-    assert len(runs) == n_runs
-    for run in runs:
-        assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
-        config = json.loads((run / "config.json").read_text())["config"]
-        steps = [int(row["step"]) for row in run_folder.read_progress(run)]
-        assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
-                                   config["eval_every"])), run.name
-        assert config["eval_episodes"] == 10, run.name
-        assert sum(p.stat().st_size for p in run.iterdir()) < 20_000
-
-
-@pytest.mark.parametrize("experiment", EXPERIMENTS)
-def test_the_reports_summary_is_what_figures_prints_from_those_runs(experiment, capsys):
-    summary(runs_of(experiment))
-    assert capsys.readouterr().out == quoted_summary(experiment)
-
-
-@pytest.mark.parametrize("name", PARTS)
-def test_a_summary_of_part_of_an_experiment_is_what_figures_prints(name, capsys):
-    experiment, prefix = PARTS[name]
-    summary([run for run in runs_of(experiment) if run.name.startswith(prefix)])
-    assert capsys.readouterr().out == quoted_summary(name)
-
-
-def test_the_peers_summary_is_what_peer_sb3_prints_from_its_runs(capsys):
-    runs = runs_of("peer-sb3")
-    assert [run.name for run in runs] == ["sb3-ddpg-s0", "sb3-ppo-s0", "sb3-sac-s0"]
-    assert all([p.name for p in run.iterdir()] == ["progress.csv"] for run in runs)
-    peer_sb3.summary(runs)
-    assert capsys.readouterr().out == quoted_summary("peer-sb3")
-
-
-def test_there_is_one_kept_policy_per_fig5a_run():
-    # sac-Laelaps-Ramp10-v0-s0 -> sac-s0.pt; sac-authors-Laelaps-Ramp10-v0-s0 -> sac-authors-s0.pt
-    names = {f"{run.name.split('-Laelaps')[0]}-s{run.name.rsplit('-s', 1)[1]}.pt"
-             for experiment in ("fig5a", "fig5a-authors") for run in runs_of(experiment)}
-    assert {p.name for p in POLICIES.glob("*.pt")} == names
-
-
-@pytest.mark.parametrize("policy", sorted(POLICIES.glob("*.pt")), ids=lambda p: p.stem)
-def test_every_kept_policy_is_small_loads_and_rolls_out_an_episode(policy):
-    assert policy.stat().st_size < 1e6
-    act, settings = load_policy(policy)
-    env = rollout_env(settings["env"])
-    summary, _ = rollout(env, act, seed=100)
-    env.close()
-    assert summary["steps"] >= 1 and np.isfinite(summary["return"])
-
-
-def test_the_peer_figure_is_redrawn_from_the_kept_runs_without_training(tmp_path, monkeypatch,
-                                                                        capsys):
-    # --redraw needs neither Stable-Baselines3 nor any training: the kept files suffice.
-    png = tmp_path / "peer.png"
-    runs = RESULTS / "runs"
-    monkeypatch.setattr("sys.argv", ["peer_sb3", "--redraw", "--out", str(runs / "peer-sb3"),
-                                     "--ours", str(runs / "fig5a"), "--png", str(png)])
-    peer_sb3.main()
-    assert png.stat().st_size > 10_000
-    assert "sb3-sac-s0" in capsys.readouterr().out
-
-
-def test_the_two_sacs_table_is_what_their_progress_files_say():
-    # docs/results.md, section 7: per seed, validations at or above the neutral action's
-    # 2.855, and the entropy and q_mean at the last validation.
-    def row(experiment, prefix):
-        out = []
-        for run in runs_of(experiment):
-            if run.name.startswith(prefix):
-                rows = run_folder.read_progress(run)
-                out.append((sum(r["eval_return"] >= 2.855 for r in rows),
-                            round(rows[-1]["entropy"], 2), round(rows[-1]["q_mean"], 2)))
-        return out
-    assert row("fig5a", "sac") == [(9, -20.31, 5.03), (8, -16.36, 3.02), (14, -18.51, 4.78)]
-    assert row("fig5a-authors", "sac") == [(0, 11.35, 0.59), (9, 11.35, 0.55), (1, 11.36, 0.46)]
-    text = REPORT.read_text()
-    assert "| 9, 8, 14 | 0, 9, 1 |" in text and "−20.3, −16.4, −18.5 nats | 11.35, 11.35, 11.36" in text
 
 
 # --- The rerun of the study (docs/results/plan.md), as its runs land ------------------------------
@@ -165,14 +67,33 @@ def test_lab_7s_comparison_is_the_first_3000_steps_of_the_reruns_sac_seeds(capsy
     assert capsys.readouterr().out == quoted.group(1)
 
 
-# --- The rerun so far (docs/results/rerun/README.md): its blocks, from its kept files ------------
-RERUN_PAGE = RERUN / "README.md"
+# --- The rerun's numbers (docs/results.md): each from the kept runs and rollouts ---------------
+PAGE = REPORT
+FORMS = {"paper's equations": "", "authors' code": "-authors"}
+# What each experiment's runs are judged on (docs/results/plan.md): Fig. 5a on its first 20K
+# steps from 5000 on; Fig. 4 on 4000 from 1000 on, its default setting (1/α = 150, Adam)
+# being the first 4000 steps of the same form's Fig. 5a seeds 0-2.
+BUDGETS = {"fig5a": (20_000, 5000), "fig4a": (4000, 1000), "fig4b": (4000, 1000)}
+SWEPT = {"fig4a": "sac", "fig4b": "ddpg"}
 
 
-def quoted_block(kind, name):
-    match = re.search(rf"<!-- {kind}: {name} -->\n```text\n(.*?)```", RERUN_PAGE.read_text(), re.S)
-    assert match, f"no {kind} block for {name} in {RERUN_PAGE}"
-    return match.group(1)
+def sources(experiment, form):
+    """The run folders of one experiment in one form, as `figures.py RUNS --compare` gets them."""
+    fig5a = sorted((RERUN / f"fig5a{form}").iterdir())
+    if experiment == "fig5a":
+        return fig5a
+    return sorted((RERUN / f"{experiment}{form}").iterdir()) + [
+        run for run in fig5a if run.name.startswith(f"{SWEPT[experiment]}-")
+        and run.name.endswith(("-s0", "-s1", "-s2"))]
+
+
+def groups_of(experiment, form):
+    """{short name: run folders}: Fig. 5a by algorithm ("sac"), Fig. 4 by setting ("15", "adam")."""
+    if experiment == "fig5a":
+        return {label.split()[0]: runs
+                for label, runs in group_by_algo(sources(experiment, form)).items()}
+    return {label.split("=")[1].removesuffix(".0"): runs
+            for label, runs in group_by_setting(sources(experiment, form)).items()}
 
 
 def kept_goals(runs):
@@ -189,41 +110,277 @@ def kept_goals(runs):
     return counts
 
 
-@pytest.mark.parametrize("experiment", ["fig5a"])
-def test_the_reruns_comparison_is_what_figures_prints_from_its_runs(experiment, capsys):
-    compare(sorted((RERUN / experiment).iterdir()))
-    assert capsys.readouterr().out == quoted_block("compare", experiment)
-
-
 def kept_csv(path):
     header, *rows = path.read_text().splitlines()
     return [dict(zip(header.split(","), row.split(","))) for row in rows]
 
 
-@pytest.mark.parametrize("experiment", ["fig5a"])
-def test_the_reruns_per_seed_files_hold_what_its_runs_and_rollouts_give(experiment, capsys):
-    # fig5a.csv: `figures.py RUNS --compare --csv`; fig5a-goals.csv: `figures.py POLICIES
+OUTPUTS = [(experiment, form) for experiment in BUDGETS for form in FORMS.values()
+           if (RERUN / f"{experiment}{form}").exists()]
+
+
+@pytest.mark.parametrize("experiment, form", OUTPUTS, ids=[e + f for e, f in OUTPUTS])
+def test_the_reruns_comparisons_and_per_seed_files_are_what_figures_gives(experiment, form, capsys):
+    # RERUN/NAME.txt: `figures.py RUNS --compare --budget B --csv NAME.csv`, its output and
+    # per-seed file; of Fig. 5a also NAME-goals.txt and NAME-goals.csv: `figures.py POLICIES
     # --goals --csv`, here counted from the kept rollouts of the same policies.
-    runs = sorted((RERUN / experiment).iterdir())
-    values = compare(runs)
-    capsys.readouterr()
-    assert kept_csv(RERUN / f"{experiment}.csv") == [
+    name, runs = experiment + form, sources(experiment, form)
+    values = compare(runs, budget=BUDGETS[experiment][0])
+    assert capsys.readouterr().out == (RERUN / f"{name}.txt").read_text()
+    assert kept_csv(RERUN / f"{name}.csv") == [
         {"group": v["group"], "seed": str(v["seed"]), "mean_return": str(v["mean_return"]),
          "share_at_top": str(v["share_at_top"]),
          "first_at_top": "never" if v["first_at_top"] == math.inf else str(v["first_at_top"])}
         for v in values.values()]
+    if experiment != "fig5a":
+        return
     goals = kept_goals(runs)
+    compare_goals(goals, GOAL_EPISODES)
+    assert capsys.readouterr().out == (RERUN / f"{name}-goals.txt").read_text()
     seeds = {label: [values[run]["seed"] for run in members]
              for label, members in group_by_algo(runs).items()}
-    assert kept_csv(RERUN / f"{experiment}-goals.csv") == [
+    assert kept_csv(RERUN / f"{name}-goals.csv") == [
         {"group": label, "seed": str(seed),
          **{f"goals_{env_id}": str(goals[label][env_id][k]) for env_id in GOAL_EPISODES}}
         for label in goals for k, seed in enumerate(seeds[label])]
 
 
-@pytest.mark.parametrize("experiment", ["fig5a"])
-def test_the_reruns_goal_rates_are_those_of_its_kept_rollouts(experiment, capsys):
-    # What `figures.py POLICIES --goals` prints: the same episodes, counted from the
-    # rollouts kept beside each policy (tests/test_figures.py checks --goals counts as they do).
-    compare_goals(kept_goals(sorted((RERUN / experiment).iterdir())), GOAL_EPISODES)
-    assert capsys.readouterr().out == quoted_block("goals", experiment)
+# The verdict table: docs/results/plan.md, "The claims and their statistics". Each claim,
+# the statistic it is judged by, its experiment, and its comparisons as (X, Y, what the
+# claim says): X (X ahead of Y, or X wider) or "either" (a difference, in some direction).
+CLAIMS = [
+    ("SAC is the most sample-efficient, at the top after 8K steps", "first", "fig5a",
+     [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
+    ("", "share", "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
+    ("SAC is the most stable", "share", "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
+    ("", "goals Laelaps-Ramp10-v0", "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
+    ("PPO reaches DDPG's level only after about 19K steps", "mean", "fig5a",
+     [("ddpg", "ppo", "ddpg")]),
+    ("DDPG suffers the most from reproducibility (the widest band)", "spread", "fig5a",
+     [("ddpg", "sac", "ddpg"), ("ddpg", "ppo", "ddpg")]),
+    ("only SAC reaches the top of the varying ramp (Fig. 5b)", "goals Laelaps-VaryingRamp-v0",
+     "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
+    ("SAC is mainly sensitive to α (Fig. 4a)", "mean", "fig4a",
+     [(value, "150", "either") for value in ("15", "50", "500", "1500")]),
+    ("DDPG: Adam first, AdaBound a bit slower, SGD third (Fig. 4b)", "mean", "fig4b",
+     [("adam", "adabound", "adam"), ("adabound", "sgd", "adabound")]),
+]
+STATISTICS = {"first": "first step at 3.0", "share": "share of validations at 3.0",
+              "mean": "mean validation return", "spread": "spread over seeds",
+              **{f"goals {env_id}": f"goal rate, {ramp} ramp" for env_id, ramp in
+                 zip(GOAL_EPISODES, ("training", "varying", "long"))}}
+
+
+def per_seed(statistic, runs, budget, start):
+    """A group's values of a statistic, one per seed; of the spread, its seeds' curves."""
+    if statistic.startswith("goals "):
+        env_id = statistic.split()[1]
+        (counts,) = kept_goals(runs).values()
+        return [k / GOAL_EPISODES[env_id] for k in counts[env_id]]
+    rows = [run_folder.read_progress(run) for run in runs]
+    if statistic == "spread":
+        return [[r["eval_return"] for r in run if r["step"] <= budget] for run in rows]
+    return [stats.run_statistics(run, budget, start)[statistic] for run in rows]
+
+
+def hashable(x):
+    return tuple(map(hashable, x)) if isinstance(x, (list, tuple)) else x
+
+
+@functools.cache                         # the verdicts and the figures' tables share most
+def estimate(statistic, x):
+    if statistic == "first":
+        reached = sum(map(math.isfinite, x))
+        return (f"median {np.median(x):.0f}, " if reached * 2 > len(x) else "") + \
+            f"{reached}/{len(x)} get there"
+    if statistic == "spread":
+        if len(x) < 2:
+            return "none at n = 1"
+        return "{:.3f} [{:.3f}, {:.3f}]".format(stats.spread_over_seeds(x), *stats.spread_interval(x))
+    if len(x) < 2:
+        return f"{x[0]:.3f}"             # no interval at n = 1
+    return "{:.3f} [{:.3f}, {:.3f}]".format(np.mean(x), *stats.bootstrap_interval(x))
+
+
+@functools.cache
+def judged(statistic, x, y, names):
+    """(what comparing X with Y shows, by the plan's rule; the name ruled better, or None)."""
+    n = (len(x), len(y))
+    if statistic == "first":              # earlier is better, "never" last; P alone
+        fx, fy = [-f for f in x], [-f for f in y]
+        low, high = stats.improvement_interval(fx, fy)
+        return (f"P({names[0]} there before {names[1]}) = "
+                f"{stats.probability_of_improvement(fx, fy):.2f} [{low:.2f}, {high:.2f}]", None)
+    if statistic == "spread":
+        if min(n) < 2:
+            return f"{names[0]} against {names[1]}: no spread at n = {n[0]}, {n[1]}", None
+        interval, p = stats.spread_difference_interval(x, y), stats.spread_permutation_p(x, y)
+        said = stats.ruling(p, interval, 0.0, names, "wider", n)
+        return (f"spread({names[0]}) − spread({names[1]}) [{interval[0]:.3f}, {interval[1]:.3f}], "
+                f"p = {p:.3f}: {said}", said.removesuffix(" wider") if "wider" in said else None)
+    interval, p = stats.improvement_interval(x, y), stats.permutation_p(x, y)
+    said = stats.ruling(p, interval, 0.5, names, "ahead", n)
+    need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
+    return (f"P({names[0]} > {names[1]}) = {stats.probability_of_improvement(x, y):.2f} "
+            f"[{interval[0]:.2f}, {interval[1]:.2f}], p = {p:.3f}: {said}"
+            + ("" if need is None else " (over 1000 seeds to settle)" if need > 1000
+               else f" (about {need} seeds to settle)"),
+            said.removesuffix(" ahead") if "ahead" in said else None)
+
+
+def claim_ruled(comparisons, outcomes):
+    """The plan's rule for a claim: every comparison its way, one the other way, or neither."""
+    said = [claimed for _, _, claimed in comparisons]
+    if said[0] == "either":
+        return "holds" if any(outcomes) else "not settled"
+    if all(o == c for o, c in zip(outcomes, said)):
+        return "holds"
+    if any(o is not None and o != c for o, c in zip(outcomes, said)):
+        return "does not hold"
+    return "not settled"
+
+
+def verdict_rows():
+    """[(claim, form, statistic, estimates, comparisons, the claim's verdict, outcomes)], one
+    per claim, statistic and form; outcomes pair each comparison with the name ruled better."""
+    rows = []
+    for claim, statistic, experiment, comparisons in CLAIMS:
+        for form, suffix in FORMS.items():
+            if not (RERUN / f"{experiment}{suffix}").exists():
+                rows.append((claim, form, statistic, "not trained yet", "", "", None))
+                continue
+            budget, start = BUDGETS[experiment]
+            values = {name: hashable(per_seed(statistic, runs, budget, start))
+                      for name, runs in groups_of(experiment, suffix).items()}
+            named = dict.fromkeys(name for x, y, _ in comparisons for name in (x, y))
+            shown = [name for name in (named if experiment == "fig5a" else values) if name in named]
+            said = [judged(statistic, values[x], values[y], (x, y)) for x, y, _ in comparisons]
+            outcomes = None if statistic == "first" else [better for _, better in said]
+            rows.append((claim, form, statistic,
+                         "; ".join(f"{name} {estimate(statistic, values[name])} ({len(values[name])})"
+                                   for name in shown),
+                         "; ".join(text for text, _ in said),
+                         "no rule: P alone" if outcomes is None else claim_ruled(comparisons, outcomes),
+                         outcomes and list(zip(comparisons, outcomes))))
+    return rows
+
+
+def verdict_table():
+    """The page's verdict table: one row per claim, statistic and form."""
+    lines = ["| paper's claim | form | statistic | per group: mean [95 % interval over seeds] (n) "
+             "| comparisons, by the plan's rule | the claim |", "|---|---|---|---|---|---|"]
+    for claim, form, statistic, estimates, said, ruled, _ in verdict_rows():
+        lines.append(f"| {claim if form == next(iter(FORMS)) else ''} | {form} | "
+                     f"{STATISTICS[statistic]} | {estimates} | {said} | {ruled} |")
+    return "\n".join(lines) + "\n"
+
+
+def glance_table():
+    """Each claim's verdict per form, every comparison of all its statistics by the plan's rule."""
+    verdicts, claim = {}, None
+    for name, form, _, _, _, ruled, outcomes in verdict_rows():
+        claim = name or claim                       # "" goes on with the claim above
+        pairs = verdicts.setdefault((claim, form), [])
+        if ruled == "" or ruled.startswith("no rule"):
+            pairs.append(None if ruled == "" else ())
+        else:
+            pairs.append(tuple(outcomes))
+    lines = ["| paper's claim | " + " | ".join(FORMS) + " |", "|---" * (len(FORMS) + 1) + "|"]
+    for claim in dict.fromkeys(c for c, _ in verdicts):
+        cells = []
+        for form in FORMS:
+            pairs = verdicts[(claim, form)]
+            if None in pairs:
+                cells.append("not trained yet")
+                continue
+            flat = [pair for stat in pairs for pair in stat]
+            cells.append(claim_ruled([c for c, _ in flat], [o for _, o in flat]))
+        lines.append(f"| {claim} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def group_table(experiment):
+    """The page's table of one figure: each group of both forms, each statistic over the
+    seeds (mean and 95 % bootstrap interval); of Fig. 5a also the final policies' goal rates."""
+    columns = ["mean", "share", "first", "spread"] + (
+        [f"goals {env_id}" for env_id in GOAL_EPISODES] if experiment == "fig5a" else [])
+    lines = ["| form | group | n | " + " | ".join(STATISTICS[c] for c in columns) + " |",
+             "|---" * (len(columns) + 3) + "|"]
+    budget, start = BUDGETS[experiment]
+    for form, suffix in FORMS.items():
+        if not (RERUN / f"{experiment}{suffix}").exists():
+            lines.append(f"| {form} | not trained yet |" + " |" * (len(columns) + 1))
+            continue
+        for name, runs in groups_of(experiment, suffix).items():
+            lines.append(f"| {form} | {name} | {len(runs)} | " + " | ".join(
+                estimate(c, hashable(per_seed(c, runs, budget, start))) for c in columns) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def quoted_table(name):
+    match = re.search(rf"<!-- table: {name} -->\n(.*?\n)\n", PAGE.read_text(), re.S)
+    assert match, f"no table {name} in {PAGE}"
+    return match.group(1)
+
+
+def test_the_verdict_tables_are_the_plans_rule_applied_to_the_kept_runs():
+    assert quoted_table("verdicts") == verdict_table()
+    assert quoted_table("at-a-glance") == glance_table()
+
+
+@pytest.mark.parametrize("experiment", BUDGETS)
+def test_each_figures_table_is_what_its_kept_runs_give(experiment):
+    assert quoted_table(experiment) == group_table(experiment)
+
+
+def run_label(run, settings):
+    """A run's group as the tables name it: "sac (authors' code), inv_alpha = 15"."""
+    swept = re.search(r"-s\d+-([a-z_]+)-(.+)$", run.name)
+    return settings["algo"] + (" (authors' code)" if "-authors-" in run.name else "") \
+        + (f", {swept.group(1)} = {swept.group(2)}" if swept else "")
+
+
+def wall_time_table():
+    """The page's table of wall times: per experiment and group, the seeds kept and the
+    range of their runs' wall times (the last row's `time` of each progress.csv)."""
+    groups = {}
+    for run in RERUN_RUNS:
+        settings = json.loads((run / "config.json").read_text())
+        label = run_label(run, settings)
+        group = groups.setdefault((run.parent.name, label), ([], []))
+        group[0].append(settings["config"]["seed"])
+        group[1].append(run_folder.read_progress(run)[-1]["time"])
+    lines = ["| experiment | group | seeds | wall time per run |", "|---|---|---|---|"]
+    for (experiment, label), (seeds, times) in sorted(groups.items(), key=lambda kv: natural(kv[0])):
+        low, high = round(min(times)), round(max(times))
+        lines.append(f"| {experiment} | {label} | {', '.join(map(str, sorted(seeds)))} | "
+                     + (f"{low}-{high} s" if low != high else f"{low} s") + " |")
+    return "\n".join(lines) + "\n"
+
+
+def natural(key):
+    """Sort key that puts 50 before 150 and fig4a before fig5a."""
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", " ".join(key))]
+
+
+def test_the_wall_time_table_is_what_the_kept_runs_record():
+    assert quoted_table("wall-times") == wall_time_table()
+
+
+def unfinished_table():
+    """The rerun page's table of the runs still to train: the folders under unfinished/."""
+    groups = {}
+    for run in sorted(p.parent for p in (RERUN / "unfinished").glob("*/*/config.json")):
+        settings = json.loads((run / "config.json").read_text())
+        label = run_label(run, settings)
+        group = groups.setdefault((run.parent.name, label), ([], settings["config"]["total_steps"]))
+        group[0].append(settings["config"]["seed"])
+    lines = ["| experiment | group | seeds | steps |", "|---|---|---|---|"]
+    for (experiment, label), (seeds, steps) in sorted(groups.items(), key=lambda kv: natural(kv[0])):
+        lines.append(f"| {experiment} | {label} | {', '.join(map(str, sorted(seeds)))} | {steps:,} |")
+    return "\n".join(lines) + "\n"
+
+
+def test_the_rerun_page_lists_every_run_still_to_train():
+    match = re.search(r"<!-- table: unfinished -->\n(.*?\n)\n", (RERUN / "README.md").read_text(), re.S)
+    assert match and match.group(1) == unfinished_table()
