@@ -45,7 +45,7 @@ def group_by_setting(run_dirs):
     fields = [k for k in first if k not in ("seed", "total_steps")
               and len({json.dumps(c.get(k)) for c in configs.values()}) > 1]
     if not fields:
-        raise UsageError("--fig4: the runs differ in nothing but the seed; use --fig5a")
+        raise UsageError("--fig4: the runs differ in nothing but the seed (or their length); use --fig5a")
     groups = defaultdict(list)
     for run_dir, config in sorted(configs.items(), key=lambda kv: [kv[1][k] for k in fields]):
         groups[", ".join(f"{k}={config[k]}" for k in fields)].append(run_dir)

@@ -68,7 +68,6 @@ def test_lab_7s_comparison_is_the_first_3000_steps_of_the_reruns_sac_seeds(capsy
 
 
 # --- The rerun's numbers (docs/results.md): each from the kept runs and rollouts ---------------
-PAGE = REPORT
 FORMS = {"paper's equations": "", "authors' code": "-authors"}
 # What each experiment's runs are judged on (docs/results/plan.md): Fig. 5a on its first 20K
 # steps from 5000 on; Fig. 4 on 4000 from 1000 on, its default setting (1/α = 150, Adam)
@@ -240,6 +239,18 @@ def claim_ruled(comparisons, outcomes):
     return "not settled"
 
 
+def test_a_claim_holds_only_when_every_comparison_goes_its_way():
+    # The plan's rule on outcomes counted by hand: each comparison (X, Y, claimed) is ruled
+    # X, Y or None (not settled).
+    two = [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]
+    assert claim_ruled(two, ["sac", "sac"]) == "holds"
+    assert claim_ruled(two, ["sac", None]) == "not settled"
+    assert claim_ruled(two, [None, "ppo"]) == "does not hold"        # one the other way
+    sensitivity = [("15", "150", "either"), ("500", "150", "either")]
+    assert claim_ruled(sensitivity, [None, "150"]) == "holds"         # a difference, either way
+    assert claim_ruled(sensitivity, [None, None]) == "not settled"
+
+
 def verdict_rows():
     """[(claim, form, statistic, estimates, comparisons, the claim's verdict, outcomes)], one
     per claim, statistic and form; outcomes pair each comparison with the name ruled better."""
@@ -318,8 +329,8 @@ def group_table(experiment):
 
 
 def quoted_table(name):
-    match = re.search(rf"<!-- table: {name} -->\n(.*?\n)\n", PAGE.read_text(), re.S)
-    assert match, f"no table {name} in {PAGE}"
+    match = re.search(rf"<!-- table: {name} -->\n(.*?\n)\n", REPORT.read_text(), re.S)
+    assert match, f"no table {name} in {REPORT}"
     return match.group(1)
 
 
