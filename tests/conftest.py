@@ -23,7 +23,8 @@ LONGEST_FIRST = ("test_train.py",          # 156 s
                  "test_lab_exercises.py",  # 154 s
                  "test_cluster.py",        # 121 s
                  "test_labs.py",           # 115 s
-                 "test_run_folder.py")     # 78 s
+                 "test_run_folder.py",     # 78 s
+                 "test_results.py")        # 70 s
 
 
 def pytest_collection_modifyitems(items):
