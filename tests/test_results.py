@@ -344,34 +344,32 @@ def test_each_figures_table_is_what_its_kept_runs_give(experiment):
     assert quoted_table(experiment) == group_table(experiment)
 
 
-def run_label(run, settings):
-    """A run's group as the tables name it: "sac (authors' code), inv_alpha = 15"."""
-    swept = re.search(r"-s\d+-([a-z_]+)-(.+)$", run.name)
-    return settings["algo"] + (" (authors' code)" if "-authors-" in run.name else "") \
-        + (f", {swept.group(1)} = {swept.group(2)}" if swept else "")
+def run_groups(runs):
+    """{(experiment, group as the tables name it): [(seed, run folder, its config)]}, in the
+    tables' order: "sac (authors' code), inv_alpha = 15" before "..., inv_alpha = 50"."""
+    groups = {}
+    for run in runs:
+        settings = json.loads((run / "config.json").read_text())
+        swept = re.search(r"-s\d+-([a-z_]+)-(.+)$", run.name)
+        label = settings["algo"] + (" (authors' code)" if "-authors-" in run.name else "") \
+            + (f", {swept.group(1)} = {swept.group(2)}" if swept else "")
+        groups.setdefault((run.parent.name, label), []).append(
+            (settings["config"]["seed"], run, settings["config"]))
+    def natural(key):                    # 50 before 150, fig4a before fig5a
+        return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", " ".join(key))]
+    return {key: sorted(groups[key], key=lambda m: m[0]) for key in sorted(groups, key=natural)}
 
 
 def wall_time_table():
     """The page's table of wall times: per experiment and group, the seeds kept and the
     range of their runs' wall times (the last row's `time` of each progress.csv)."""
-    groups = {}
-    for run in RERUN_RUNS:
-        settings = json.loads((run / "config.json").read_text())
-        label = run_label(run, settings)
-        group = groups.setdefault((run.parent.name, label), ([], []))
-        group[0].append(settings["config"]["seed"])
-        group[1].append(run_folder.read_progress(run)[-1]["time"])
     lines = ["| experiment | group | seeds | wall time per run |", "|---|---|---|---|"]
-    for (experiment, label), (seeds, times) in sorted(groups.items(), key=lambda kv: natural(kv[0])):
+    for (experiment, label), members in run_groups(RERUN_RUNS).items():
+        times = [run_folder.read_progress(run)[-1]["time"] for _, run, _ in members]
         low, high = round(min(times)), round(max(times))
-        lines.append(f"| {experiment} | {label} | {', '.join(map(str, sorted(seeds)))} | "
+        lines.append(f"| {experiment} | {label} | {', '.join(str(m[0]) for m in members)} | "
                      + (f"{low}-{high} s" if low != high else f"{low} s") + " |")
     return "\n".join(lines) + "\n"
-
-
-def natural(key):
-    """Sort key that puts 50 before 150 and fig4a before fig5a."""
-    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", " ".join(key))]
 
 
 def test_the_wall_time_table_is_what_the_kept_runs_record():
@@ -380,15 +378,11 @@ def test_the_wall_time_table_is_what_the_kept_runs_record():
 
 def unfinished_table():
     """The rerun page's table of the runs still to train: the folders under unfinished/."""
-    groups = {}
-    for run in sorted(p.parent for p in (RERUN / "unfinished").glob("*/*/config.json")):
-        settings = json.loads((run / "config.json").read_text())
-        label = run_label(run, settings)
-        group = groups.setdefault((run.parent.name, label), ([], settings["config"]["total_steps"]))
-        group[0].append(settings["config"]["seed"])
     lines = ["| experiment | group | seeds | steps |", "|---|---|---|---|"]
-    for (experiment, label), (seeds, steps) in sorted(groups.items(), key=lambda kv: natural(kv[0])):
-        lines.append(f"| {experiment} | {label} | {', '.join(map(str, sorted(seeds)))} | {steps:,} |")
+    runs = sorted(p.parent for p in (RERUN / "unfinished").glob("*/*/config.json"))
+    for (experiment, label), members in run_groups(runs).items():
+        lines.append(f"| {experiment} | {label} | {', '.join(str(m[0]) for m in members)} | "
+                     f"{members[0][2]['total_steps']:,} |")
     return "\n".join(lines) + "\n"
 
 
