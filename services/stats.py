@@ -26,14 +26,13 @@ def iqm(x):
     return float(x[cut:len(x) - cut].mean())
 
 
-def bootstrap_interval(x, estimate=np.mean, level=0.95, seed=0):
-    """Percentile bootstrap interval of estimate(x) over the seeds x: resample the seeds
+def bootstrap_interval(x, level=0.95, seed=0):
+    """Percentile bootstrap interval of the mean of x over the seeds: resample the seeds
     with replacement. Trap: at n = 3 it lies inside the range of the seeds, and covers
     the truth less often than it says; at n = 1 it is the one value."""
     x = np.asarray(x, float)
     rng = np.random.default_rng(seed)
-    resamples = x[rng.integers(0, len(x), size=(BOOTSTRAP, len(x)))]
-    values = np.apply_along_axis(estimate, 1, resamples)
+    values = x[rng.integers(0, len(x), size=(BOOTSTRAP, len(x)))].mean(axis=1)
     low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
     return float(low), float(high)
 
@@ -132,23 +131,30 @@ def spread_over_seeds(curves):
     return float(curves.std(axis=0, ddof=1).mean())
 
 
+def resampled_spreads(curves, rows):
+    """The spread of each resample of the seeds, rows[k] the seeds (row numbers) of the
+    k-th: spread_over_seeds for all of them in one array operation, the same numbers."""
+    return np.asarray(curves, float)[np.asarray(rows)].std(axis=1, ddof=1).mean(axis=1)
+
+
 def spread_interval(curves, level=0.95, seed=0):
     """Percentile bootstrap interval of the spread, the seeds (rows) resampled. Trap: a
     resample that draws a seed twice looks less spread, so the interval leans low."""
-    curves = np.asarray(curves, float)
+    n = len(curves)
     rng = np.random.default_rng(seed)
-    values = [spread_over_seeds(curves[rng.integers(0, len(curves), len(curves))])
-              for _ in range(BOOTSTRAP)]
+    # One draw per resample, in this order: the intervals reproduce as first published.
+    values = resampled_spreads(curves, [rng.integers(0, n, n) for _ in range(BOOTSTRAP)])
     low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
     return float(low), float(high)
 
 
 def spread_difference_interval(a, b, level=0.95, seed=0):
     """Bootstrap interval of spread(A) − spread(B), each group's seeds resampled on their own."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
+    n, m = len(a), len(b)
     rng = np.random.default_rng(seed)
-    values = [spread_over_seeds(a[rng.integers(0, len(a), len(a))])
-              - spread_over_seeds(b[rng.integers(0, len(b), len(b))]) for _ in range(BOOTSTRAP)]
+    rows = [(rng.integers(0, n, n), rng.integers(0, m, m)) for _ in range(BOOTSTRAP)]
+    values = (resampled_spreads(a, [rows_a for rows_a, _ in rows])
+              - resampled_spreads(b, [rows_b for _, rows_b in rows]))
     low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
     return float(low), float(high)
 

@@ -81,9 +81,11 @@ def sources(experiment, form):
     fig5a = sorted((RERUN / f"fig5a{form}").iterdir())
     if experiment == "fig5a":
         return fig5a
-    return sorted((RERUN / f"{experiment}{form}").iterdir()) + [
-        run for run in fig5a if run.name.startswith(f"{SWEPT[experiment]}-")
-        and run.name.endswith(("-s0", "-s1", "-s2"))]
+    swept = sorted((RERUN / f"{experiment}{form}").iterdir())
+    # The setting Fig. 5a shares (1/α = 150, Adam): its runs of the seeds the others have.
+    seeds = {re.search(r"-s\d+-", run.name).group()[:-1] for run in swept}
+    return swept + [run for run in fig5a if run.name.startswith(f"{SWEPT[experiment]}-")
+                    and run.name.endswith(tuple(seeds))]
 
 
 def groups_of(experiment, form):

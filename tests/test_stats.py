@@ -105,6 +105,16 @@ def test_the_spread_over_seeds_and_its_permutation_test_counted_by_hand():
     assert stats.spread_over_seeds([[0, 2], [2, 0]]) == pytest.approx(math.sqrt(2))
 
 
+def test_the_bootstraps_spreads_in_one_array_are_each_resamples_spread():
+    # spread_interval computes its 10,000 resamples' spreads at once; each must be exactly
+    # what spread_over_seeds gives the resample, or the kept intervals would move.
+    rng = np.random.default_rng(2)
+    curves = rng.normal(2.5, 0.4, (5, 9))
+    rows = [rng.integers(0, 5, 5) for _ in range(200)]
+    assert list(stats.resampled_spreads(curves, rows)) == [
+        stats.spread_over_seeds(curves[r]) for r in rows]
+
+
 def test_a_band_three_times_wider_over_five_seeds_is_wider():
     rng = np.random.default_rng(1)
     wide, narrow = rng.normal(0, 3, (5, 40)), rng.normal(0, 1, (5, 40))
