@@ -83,9 +83,9 @@ def sources(experiment, form):
         return fig5a
     swept = sorted((RERUN / f"{experiment}{form}").iterdir())
     # The setting Fig. 5a shares (1/α = 150, Adam): its runs of the seeds the others have.
-    seeds = {re.search(r"-s\d+-", run.name).group()[:-1] for run in swept}
+    seeds = {run_folder.read_settings(run)["config"].seed for run in swept}
     return swept + [run for run in fig5a if run.name.startswith(f"{SWEPT[experiment]}-")
-                    and run.name.endswith(tuple(seeds))]
+                    and run_folder.read_settings(run)["config"].seed in seeds]
 
 
 def groups_of(experiment, form):
