@@ -71,7 +71,7 @@ def test_lab_7s_comparison_is_the_first_3000_steps_of_the_reruns_sac_seeds(capsy
 FORMS = {"paper's equations": "", "authors' code": "-authors"}
 # What each experiment's runs are judged on (docs/results/plan.md): Fig. 5a on its first 20K
 # steps from 5000 on; Fig. 4 on 4000 from 1000 on, its default setting (1/α = 150, Adam)
-# being the first 4000 steps of the same form's Fig. 5a seeds 0-2.
+# being the first 4000 steps of the same form's Fig. 5a runs of the seeds the others have.
 BUDGETS = {"fig5a": (20_000, 5000), "fig4a": (4000, 1000), "fig4b": (4000, 1000)}
 SWEPT = {"fig4a": "sac", "fig4b": "ddpg"}
 
@@ -389,5 +389,9 @@ def unfinished_table():
 
 
 def test_the_rerun_page_lists_every_run_still_to_train():
+    """The table lists the folders under unfinished/; once none is left, the page has none."""
     match = re.search(r"<!-- table: unfinished -->\n(.*?\n)\n", (RERUN / "README.md").read_text(), re.S)
-    assert match and match.group(1) == unfinished_table()
+    if not (RERUN / "unfinished").exists():
+        assert match is None, "unfinished/ is gone: the rerun page still lists runs to train"
+    else:
+        assert match and match.group(1) == unfinished_table()
