@@ -27,6 +27,11 @@ from services import numerics
 import train
 
 ROOT = Path(__file__).resolve().parents[1]
+# How long a test waits on a command (or on a file it must write) before it calls it hung:
+# a guard, never a measure of speed, so generous. Beside two trainings on a 2-core machine,
+# test_cluster.py's Ray runs took 191 s to their first checkpoint (its Ctrl-C test) and
+# 360 s to the end (its kill-and-retry test).
+HUNG_AFTER_S = 600
 SCRIPTS = {"train.py": train, "evaluate.py": evaluate, "figures.py": figures}
 _SERVER = multiprocessing.get_context("forkserver")
 _SERVER.set_forkserver_preload([__name__])     # the server imports this module, so all the above
@@ -94,7 +99,7 @@ class Forked:
         return tuple(texts)
 
 
-def run(script, *args, cwd=ROOT, env=None, timeout=300):
+def run(script, *args, cwd=ROOT, env=None, timeout=HUNG_AFTER_S):
     """subprocess.run([sys.executable, script, *args], capture_output=True, text=True), forked."""
     command = Forked(script, *args, cwd=cwd, env=env)
     out, err = command.communicate(timeout)

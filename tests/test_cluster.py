@@ -18,7 +18,7 @@ import torch
 from algos.run_files import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
 from algos.training_run import WALL_CLOCK
 from services.run_folder import CONFIG, check_unlocked
-from tests.forked import ROOT
+from tests.forked import HUNG_AFTER_S, ROOT
 from tests.test_run_folder import LONG_PENDULUM, TINY_SAC, start_training, train, wait_for
 
 TWO_SEEDS = [*TINY_SAC, "--env", "Pendulum-v1", "--seeds", 0, 1, "--steps", 40]
@@ -83,7 +83,7 @@ def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tm
     for run in runs:
         wait_for(run / CHECKPOINT, driver)           # a checkpoint came back from each task
     os.kill(driver.pid, signal.SIGINT)
-    _, err = driver.communicate(timeout=120)
+    _, err = driver.communicate(timeout=HUNG_AFTER_S)
     assert driver.returncode == 128 + signal.SIGINT, err[-3000:]
     assert f"--resume {runs[0]} {runs[1]} --ray" in err
     for run in runs:

@@ -95,7 +95,7 @@ def start_training(*args):
     return forked.Forked("train.py", *args)
 
 
-def wait_for(path, proc, timeout=120):
+def wait_for(path, proc, timeout=forked.HUNG_AFTER_S):
     deadline = time.time() + timeout
     while not path.exists():
         assert proc.poll() is None, proc.communicate()[1]
