@@ -10,6 +10,7 @@ p-value shows what n seeds can say at all (3 against 3: 0.10; 5 against 5: 0.008
 """
 import itertools
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -92,12 +93,19 @@ def seeds_to_settle(x, y):
     return max(4, math.ceil(n))
 
 
+class Verdict(NamedTuple):
+    """A comparison by the plan's rule: the interval and p it rests on, and what it says."""
+    interval: tuple
+    p: float
+    said: str
+
+
 def verdict(x, y, names=("X", "Y")):
-    """How X compares with Y (higher is better): "X ahead" when the bootstrap interval of
-    P(X > Y) lies above ½ and the exact permutation test gives p ≤ 0.05, "Y ahead" the
-    other way round, else "not settled at n = (n, m)"."""
-    return ruling(permutation_p(x, y), improvement_interval(x, y), 0.5, names, "ahead",
-                  (len(x), len(y)))
+    """How X compares with Y (higher is better): said is "X ahead" when the bootstrap
+    interval of P(X > Y) lies above ½ and the exact permutation test gives p ≤ 0.05,
+    "Y ahead" the other way round, else "not settled at n = (n, m)"."""
+    interval, p = improvement_interval(x, y), permutation_p(x, y)
+    return Verdict(interval, p, ruling(p, interval, 0.5, names, "ahead", (len(x), len(y))))
 
 
 def ruling(p, interval, even, names, word, n):
@@ -172,10 +180,11 @@ def spread_permutation_p(a, b):
 
 
 def spread_verdict(a, b, names=("X", "Y")):
-    """"X wider" when the interval of spread(X) − spread(Y) lies above 0 and the
-    permutation test gives p ≤ 0.05, "Y wider" the other way round, else not settled."""
-    return ruling(spread_permutation_p(a, b), spread_difference_interval(a, b), 0.0, names,
-                  "wider", (len(a), len(b)))
+    """Which band is wider: said is "X wider" when the interval of spread(X) − spread(Y)
+    lies above 0 and the permutation test gives p ≤ 0.05, "Y wider" the other way round,
+    else not settled."""
+    interval, p = spread_difference_interval(a, b), spread_permutation_p(a, b)
+    return Verdict(interval, p, ruling(p, interval, 0.0, names, "wider", (len(a), len(b))))
 
 
 # --- What a training run is summed up by: its validation rows (progress.csv) ------------------

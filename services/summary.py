@@ -160,8 +160,7 @@ def statistic(title, values, width):
               f"{stats.iqm(x):6.3f}  seeds: " + " ".join(f"{v:.3f}" for v in x))
     for a, b in itertools.combinations(values, 2):
         x, y = values[a], values[b]
-        (low, high), p = stats.improvement_interval(x, y), stats.permutation_p(x, y)
-        said = stats.ruling(p, (low, high), 0.5, (a, b), "ahead", (len(x), len(y)))  # verdict
+        (low, high), p, said = stats.verdict(x, y, (a, b))
         need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
         print(f"  P({a} > {b}) = {stats.probability_of_improvement(x, y):.2f} "
               f"[{low:.2f}, {high:.2f}], permutation p = {p:.3f}: {said}" + settle_note(need))
@@ -210,11 +209,9 @@ def spread_of_groups(groups, budget, width):
     for a, b in itertools.combinations(curves, 2):
         if len(curves[a][0]) != len(curves[b][0]):
             continue                       # validated at other steps: no comparison
-        interval = stats.spread_difference_interval(curves[a], curves[b])
-        p = stats.spread_permutation_p(curves[a], curves[b])
-        said = stats.ruling(p, interval, 0.0, (a, b), "wider", (len(curves[a]), len(curves[b])))
-        print(f"  spread({a}) - spread({b}) [{interval[0]:.3f}, {interval[1]:.3f}], permutation "
-              f"p = {p:.3f}: {said}")                  # said: as stats.spread_verdict
+        (low, high), p, said = stats.spread_verdict(curves[a], curves[b], (a, b))
+        print(f"  spread({a}) - spread({b}) [{low:.3f}, {high:.3f}], permutation "
+              f"p = {p:.3f}: {said}")
 
 
 def write_per_seed(path, rows):

@@ -215,12 +215,10 @@ def judged(statistic, x, y, names):
     if statistic == "spread":
         if min(n) < 2:
             return f"{names[0]} against {names[1]}: no spread at n = {n[0]}, {n[1]}", None
-        interval, p = stats.spread_difference_interval(x, y), stats.spread_permutation_p(x, y)
-        said = stats.ruling(p, interval, 0.0, names, "wider", n)
+        interval, p, said = stats.spread_verdict(x, y, names)
         return (f"spread({names[0]}) − spread({names[1]}) [{interval[0]:.3f}, {interval[1]:.3f}], "
                 f"p = {p:.3f}: {said}", said.removesuffix(" wider") if "wider" in said else None)
-    interval, p = stats.improvement_interval(x, y), stats.permutation_p(x, y)
-    said = stats.ruling(p, interval, 0.5, names, "ahead", n)
+    interval, p, said = stats.verdict(x, y, names)
     need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
     return (f"P({names[0]} > {names[1]}) = {stats.probability_of_improvement(x, y):.2f} "
             f"[{interval[0]:.2f}, {interval[1]:.2f}], p = {p:.3f}: {said}"

@@ -77,10 +77,13 @@ def test_seeds_to_settle_follow_the_normal_approximation():
 
 
 def test_a_verdict_needs_both_the_interval_and_the_permutation_test():
-    assert stats.verdict([5, 6, 7, 8, 9], [0, 1, 2, 3, 4], ("a", "b")) == "a ahead"
-    assert stats.verdict([0, 1, 2, 3, 4], [5, 6, 7, 8, 9], ("a", "b")) == "b ahead"
-    assert stats.verdict([4, 5, 6], [1, 2, 3]) == "not settled at n = 3, 3"
-    assert stats.verdict([1, 5, 2, 8, 3], [4, 2, 6, 1, 7]) == "not settled at n = 5, 5"
+    assert stats.verdict([5, 6, 7, 8, 9], [0, 1, 2, 3, 4], ("a", "b")).said == "a ahead"
+    assert stats.verdict([0, 1, 2, 3, 4], [5, 6, 7, 8, 9], ("a", "b")).said == "b ahead"
+    # What it rests on: every resample keeps 4-6 above 1-3, but 3 seeds against 3 cannot
+    # give a p under 0.10, so the interval alone does not settle it.
+    assert stats.verdict([4, 5, 6], [1, 2, 3]) == ((1.0, 1.0), pytest.approx(2 / 20),
+                                                   "not settled at n = 3, 3")
+    assert stats.verdict([1, 5, 2, 8, 3], [4, 2, 6, 1, 7]).said == "not settled at n = 5, 5"
 
 
 def test_a_run_is_judged_on_its_budget_alone():
@@ -100,7 +103,7 @@ def test_the_spread_over_seeds_and_its_permutation_test_counted_by_hand():
     assert stats.spread_over_seeds(a) == pytest.approx(math.sqrt(2))
     assert stats.spread_over_seeds(b) == 0.0
     assert stats.spread_permutation_p(a, b) == pytest.approx(1 / 3)
-    assert stats.spread_verdict(a, b) == "not settled at n = 2, 2"
+    assert stats.spread_verdict(a, b).said == "not settled at n = 2, 2"
     # The sd is over the seeds at each validation, then averaged: runs that cross count.
     assert stats.spread_over_seeds([[0, 2], [2, 0]]) == pytest.approx(math.sqrt(2))
 
@@ -121,7 +124,7 @@ def test_a_band_three_times_wider_over_five_seeds_is_wider():
     assert stats.spread_permutation_p(wide, narrow) == pytest.approx(2 / 252)  # the least
     low, high = stats.spread_difference_interval(wide, narrow)
     assert 0 < low < stats.spread_over_seeds(wide) - stats.spread_over_seeds(narrow) < high
-    assert stats.spread_verdict(wide, narrow, ("wide", "narrow")) == "wide wider"
-    assert stats.spread_verdict(narrow, wide, ("narrow", "wide")) == "wide wider"
+    assert stats.spread_verdict(wide, narrow, ("wide", "narrow")).said == "wide wider"
+    assert stats.spread_verdict(narrow, wide, ("narrow", "wide")).said == "wide wider"
     low, high = stats.spread_interval(wide)
     assert low < stats.spread_over_seeds(wide) <= high
