@@ -16,9 +16,7 @@ from algos import ALGOS
 from envs.laelaps_env import action_to_centres, centres_to_action
 from tests import forked
 
-
-def run(script, *args, timeout=300):
-    return forked.run(script, *args, timeout=timeout)
+run = forked.run    # train.py / evaluate.py / figures.py, forked (tests/forked.py)
 
 
 @pytest.fixture(scope="module")
