@@ -1,7 +1,8 @@
 """The paper's figures and the summary of training runs, each from real run folders.
 
     python figures.py RUNS --summary                    # first step at the top, best, last
-    python figures.py RUNS --compare                    # statistics and verdicts over seeds
+    python figures.py RUNS --compare                    # statistics over seeds, per pair
+    python figures.py STUDY --verdicts                  # the claims' tests (docs/results.md)
     python figures.py POLICIES --goals                  # final policies' goal rates, over seeds
     python figures.py RUNS --compare --goals --csv s.csv  # and their per-seed values
     python figures.py RUNS --fig5a fig5a.png            # learning curves: mean, band (--band)
@@ -13,7 +14,8 @@ RUNS are run folders written by train.py; the curves are grouped by algorithm (a
 variant: the paper's equations or the authors' code). Figs. 5b and 6 roll the final
 policies out (evaluate.py's rollouts) and, as --goals, also take policy files (evaluate.py
 --export-policy); the summary and the learning curves need run folders, whose progress.csv
-they read. Several figures may be drawn by one command.
+they read. Several figures may be drawn by one command. --verdicts reads a study folder
+laid out as docs/results/rerun/ (fig5a/, fig4a/, fig4b/, their -authors/ and rollouts/).
 """
 import argparse
 import os
@@ -29,7 +31,7 @@ import numpy as np
 import envs
 from algos import variant_label
 from envs import baselines
-from services import plots, run_folder
+from services import claims, plots, run_folder
 from services.cli import (UsageError, as_command, check_episode_options, env_for, is_laelaps,
                           stoppable)
 from services.policies import (GOAL_EPISODES, goals, is_policy_file, load_policy,
@@ -136,8 +138,11 @@ def parser():
     p.add_argument("--summary", action="store_true",
                    help="first step at the top, best and last validation return of RUNS")
     p.add_argument("--compare", action="store_true",
-                   help="statistics over seeds per group of RUNS, with bootstrap intervals, "
-                        "P(X > Y) and verdicts (docs/results/plan.md)")
+                   help="statistics over seeds per group of RUNS, with t intervals, and per "
+                        "pair P(X > Y) and the exact test's unadjusted p (docs/results/plan.md)")
+    p.add_argument("--verdicts", action="store_true",
+                   help="the claims' tests of the study folder given (docs/results/rerun), "
+                        "with Holm-adjusted p and the verdicts (docs/results/plan.md)")
     p.add_argument("--goals", action="store_true",
                    help="goal rates of the final policies of RUNS (or policy files) on the "
                         "three ramps, compared over seeds per group as --compare's statistics")
@@ -172,9 +177,15 @@ def parser():
 
 def check_args(args):
     """Every check that needs no rollout, before any: UsageError naming the input."""
+    if args.verdicts:
+        others = [f"--{name}" for name in FIGURES if getattr(args, name)]
+        if others or args.csv or len(args.runs) != 1 or not os.path.isdir(args.runs[0]):
+            raise UsageError("--verdicts takes one study folder (docs/results/rerun) and no "
+                             "other output" + (f", not {' '.join(others)}" if others else ""))
+        return
     check_episode_options(args)
     if not any(getattr(args, name) for name in FIGURES):
-        raise UsageError("give a figure: " + ", ".join(f"--{name}" for name in FIGURES))
+        raise UsageError("give a figure: " + ", ".join(f"--{name}" for name in (*FIGURES, "verdicts")))
     if args.band and not (args.fig5a or args.fig4):
         raise UsageError("--band is the band of --fig5a or --fig4: give one of them")
     if args.budget is not None and not (args.compare or args.fig4 or args.fig5a):
@@ -222,6 +233,10 @@ def main(argv=None):
 def draw(args):
     """Every figure the command line asks for, checked first (check_args)."""
     check_args(args)
+    if args.verdicts:
+        rows = claims.verdicts(args.runs[0])
+        print(claims.glance_table(rows) + "\n" + claims.verdict_table(rows), end="")
+        return
     if args.summary:
         summary(args.runs)
     # The per-seed values, one row per group and seed: a run folder's statistics and its

@@ -5,7 +5,6 @@ Every function takes plain data (rows of progress.csv, arrays from a rollout) an
 one PNG, so a figure can be redrawn without retraining.
 """
 import io
-import math
 
 import matplotlib
 
@@ -14,33 +13,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from services import run_folder  # noqa: E402
+from services.stats import t_quantile  # noqa: E402
 from robot.params import MAX_TORQUE  # noqa: E402   (the limit drawn on Fig. 6b)
-
-def t_quantile(p, dof):
-    """Student's t quantile t_{p, dof}, for p in (0.5, 1): the x with P(T <= x) = p.
-
-    By bisection on the CDF. Its tail is integrated with Simpson's rule after the
-    substitution t = √dof tan θ, which makes the range finite and the integrand smooth:
-    accurate to about 1e-9 for any dof >= 1, so the band is right for 2 seeds or 200.
-    """
-    log_c = math.lgamma((dof + 1) / 2) - math.lgamma(dof / 2) - 0.5 * math.log(dof * math.pi)
-
-    def upper_tail(x):
-        # P(T > x) = ∫ c (1 + t²/dof)^(−(dof + 1)/2) dt from x to ∞
-        #          = ∫ c √dof (cos² θ)^((dof − 1)/2) dθ from atan(x / √dof) to π/2
-        theta = np.linspace(math.atan(x / math.sqrt(dof)), math.pi / 2, 2001)
-        f = np.exp(log_c) * math.sqrt(dof) * (np.cos(theta) ** 2) ** ((dof - 1) / 2)
-        h = theta[1] - theta[0]
-        return h / 3 * (f[0] + f[-1] + 4 * f[1:-1:2].sum() + 2 * f[2:-1:2].sum())
-
-    low, high = 0.0, 1.0
-    while upper_tail(high) > 1 - p:
-        high *= 2
-    for _ in range(60):
-        mid = (low + high) / 2
-        low, high = (mid, high) if upper_tail(mid) > 1 - p else (low, mid)
-    return (low + high) / 2
-
 
 def aligned(curves):
     """(steps all runs share, values: one row per run at those steps).

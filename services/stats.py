@@ -4,19 +4,24 @@ A training run is one sample of an algorithm; its validations and episodes are n
 independent samples of it. So every interval here is over runs (seeds), never over the
 episodes of several runs pooled, as Agarwal, Schwarzer, Castro, Courville and Bellemare
 argue ("Deep reinforcement learning at the edge of the statistical precipice", NeurIPS
-2021): a percentile bootstrap over seeds for a group's estimate, the probability of
-improvement P(X > Y) for a comparison, and an exact permutation test, whose smallest
-p-value shows what n seeds can say at all (3 against 3: 0.10; 5 against 5: 0.008).
+2021). A group's mean carries Student's t interval over its seeds; a comparison of two
+groups, the probability of improvement P(X > Y) with Newcombe's score interval and an
+exact permutation test, whose smallest p shows what n seeds can say at all (3 against 3:
+0.10; 5 against 5: 0.008; 10 against 10: 1.1e-5). A claim's test is one of the family of
+the plan, whose p-values are adjusted for their number (Holm; Benjamini-Hochberg beside).
 """
+import functools
 import itertools
 import math
 from typing import NamedTuple
 
 import numpy as np
 
-BOOTSTRAP = 10_000           # resamples; from a fixed seed, so that every number reproduces
-Z_95, Z_80 = 1.959964, 0.841621    # standard normal quantiles: two-sided 5 %, 80 % power
-ALPHA = 0.05
+LEVEL = 0.95
+Z_95 = 1.959964              # the standard normal's 97.5 % quantile
+ALPHA = 0.05                 # a claim is settled when its adjusted p is at most this
+RELABELINGS = 100_000        # draws of a test across k > 2 groups, from generator seed 0
+CHUNK = 8192                 # splits per array operation: memory stays under ~50 MB
 
 
 def iqm(x):
@@ -27,17 +32,50 @@ def iqm(x):
     return float(x[cut:len(x) - cut].mean())
 
 
-def bootstrap_interval(x, level=0.95, seed=0):
-    """Percentile bootstrap interval of the mean of x over the seeds: resample the seeds
-    with replacement. Trap: at n = 3 it lies inside the range of the seeds, and covers
-    the truth less often than it says; at n = 1 it is the one value."""
+# --- A group's mean over its seeds: Student's t interval ---------------------------------------
+# x̄ ± t_{(1+level)/2, n−1} s / √n. Exact for normal values at any n; the percentile
+# bootstrap it replaces lies inside the seeds' range and at n = 5 covers about 0.86.
+def t_cdf(t, df):
+    """P(T ≤ t) for Student's t with an integer df ≥ 1, in closed form (Abramowitz and
+    Stegun 26.7.3-4): a finite sum of cos^k θ, θ = atan(t / √df)."""
+    theta = math.atan2(t, math.sqrt(df))
+    c, s = math.cos(theta), math.sin(theta)
+    if df % 2:                            # odd: (2/π) (θ + sin θ Σ_{odd k < df-1} ...)
+        term, total = c, c if df > 1 else 0.0
+        for k in range(3, df - 1, 2):
+            term *= c * c * (k - 1) / k
+            total += term
+        a = 2 / math.pi * (theta + s * total)
+    else:                                 # even: sin θ (1 + Σ ...)
+        term, total = 1.0, 1.0
+        for k in range(2, df - 1, 2):
+            term *= c * c * (k - 1) / k
+            total += term
+        a = s * total
+    return (1 + a) / 2
+
+
+@functools.cache
+def t_quantile(q, df):
+    """The q-quantile of Student's t with df degrees of freedom, by bisection of t_cdf
+    (t_quantile(0.975, 4) = 2.776)."""
+    low, high = -1e3, 1e3
+    for _ in range(100):
+        mid = (low + high) / 2
+        low, high = (mid, high) if t_cdf(mid, df) < q else (low, mid)
+    return (low + high) / 2
+
+
+def t_interval(x, level=LEVEL):
+    """Student's t interval of the mean of x over its seeds; None at n = 1 (no spread to go by)."""
     x = np.asarray(x, float)
-    rng = np.random.default_rng(seed)
-    values = x[rng.integers(0, len(x), size=(BOOTSTRAP, len(x)))].mean(axis=1)
-    low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
+    if len(x) < 2:
+        return None
+    half = t_quantile((1 + level) / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    return float(x.mean() - half), float(x.mean() + half)
 
 
+# --- How two groups compare: P(X > Y) and Newcombe's interval ------------------------------------
 # P(X > Y) = (1 / (n m)) Σ_i Σ_j [1(x_i > y_j) + ½ 1(x_i = y_j)]
 # The chance that a run of X beats a run of Y (ties count half): the Mann-Whitney U over n m.
 def probability_of_improvement(x, y):
@@ -45,76 +83,219 @@ def probability_of_improvement(x, y):
     return float(((x > y) + 0.5 * (x == y)).mean())
 
 
-def improvement_interval(x, y, level=0.95, seed=0):
-    """Bootstrap interval of P(X > Y): the seeds of each group resampled on their own."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    rng = np.random.default_rng(seed)
-    xs = x[rng.integers(0, len(x), size=(BOOTSTRAP, len(x)))]
-    ys = y[rng.integers(0, len(y), size=(BOOTSTRAP, len(y)))]
-    x_, y_ = xs[:, :, None], ys[:, None, :]
-    values = ((x_ > y_) + 0.5 * (x_ == y_)).mean(axis=(1, 2))
-    low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
+# V(θ) = θ(1−θ)/(n m) · [1 + (N* − 1)((1−θ)/(2−θ) + θ/(1+θ))],  N* = (n + m)/2
+# Newcombe's method 5 (Statistics in Medicine 25, 2006): Hanley and McNeil's variance of
+# the Mann-Whitney θ with both group sizes replaced by their mean, so that P(Y > X) gets
+# exactly 1 − the interval of P(X > Y). The interval is every θ with |θ̂ − θ| ≤ z √V(θ):
+# since V(0) = V(1) = 0 its ends are the two roots, and it does not collapse at θ̂ = 0 or 1.
+def newcombe_interval(x, y, z=Z_95):
+    theta_hat, nm, half_n = probability_of_improvement(x, y), len(x) * len(y), (len(x) + len(y)) / 2
+
+    def outside(theta):                   # > 0 where θ lies outside the interval
+        v = theta * (1 - theta) / nm * (1 + (half_n - 1) * ((1 - theta) / (2 - theta)
+                                                            + theta / (1 + theta)))
+        return (theta_hat - theta) ** 2 - z * z * v
+
+    def root(inside, out):                # bisection between a point inside and one outside
+        for _ in range(60):
+            mid = (inside + out) / 2
+            inside, out = (inside, mid) if outside(mid) > 0 else (mid, out)
+        return (inside + out) / 2
+
+    low = 0.0 if outside(0.0) <= 0 else root(theta_hat, 0.0)
+    high = 1.0 if outside(1.0) <= 0 else root(theta_hat, 1.0)
+    return low, high
 
 
-def permutation_p(x, y):
-    """Exact two-sided permutation test of mean(X) = mean(Y): the share of all splits of
-    the n + m seeds into groups of n and m whose difference of means is at least as far
-    from zero as the observed one."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    pooled, n, m = np.concatenate([x, y]), len(x), len(y)
-    splits = np.array(list(itertools.combinations(range(n + m), n)))
-    sums = pooled[splits].sum(axis=1)
-    diffs = np.abs(sums / n - (pooled.sum() - sums) / m)
-    return float((diffs >= abs(x.mean() - y.mean()) - 1e-12).mean())
+# --- Exact permutation tests of two groups ---------------------------------------------------------
+@functools.cache
+def splits(n, m):
+    """Every way to take n of n + m runs as group X: C(n + m, n) rows of indices."""
+    return np.array(list(itertools.combinations(range(n + m), n)), dtype=np.int32).reshape(-1, n)
 
 
 def smallest_p(n, m):
-    """The smallest p-value permutation_p can give for groups of n and m seeds: the two
-    splits that part the seeds completely, of the C(n + m, n) (one of them if n ≠ m)."""
+    """The smallest p an exact test of n runs against m can give: the two splits that part
+    the runs completely, of the C(n + m, n) (one of them if n ≠ m)."""
     return (2 if n == m else 1) / math.comb(n + m, n)
 
 
-def seeds_to_settle(x, y):
-    """Seeds per group that would settle the comparison at the observed difference and
-    spread: 80 % power for a two-sided test at 5 % (normal approximation),
-    n = 2 (z_0.975 + z_0.8)² / d², d = |mean(X) − mean(Y)| / pooled sd, and never fewer
-    than the 4 an exact permutation test needs to reach p ≤ 0.05 (smallest_p). None if
-    the observed difference is zero or a group has one seed (no spread to go by)."""
-    x, y = np.asarray(x, float), np.asarray(y, float)
-    diff = abs(x.mean() - y.mean())
-    # Trap: equal means computed in two orders differ in their last bits (0.15 and 0.15
-    # from other seeds): below rounding, the difference is zero.
-    if diff <= 1e-12 * max(1.0, np.abs(x).max(), np.abs(y).max()) or len(x) < 2 or len(y) < 2:
-        return None
-    pooled = math.sqrt(((len(x) - 1) * x.var(ddof=1) + (len(y) - 1) * y.var(ddof=1))
-                       / (len(x) + len(y) - 2))
-    n = 2 * (Z_95 + Z_80) ** 2 * (pooled / diff) ** 2
-    return max(4, math.ceil(n))
-
-
-class Verdict(NamedTuple):
-    """A comparison by the plan's rule: the interval and p it rests on, and what it says."""
-    interval: tuple
+class Test(NamedTuple):
+    """An exact test's outcome: the observed statistic (X minus Y; its sign is the
+    direction) and the two-sided p."""
+    difference: float
     p: float
-    said: str
 
 
-def verdict(x, y, names=("X", "Y")):
-    """How X compares with Y (higher is better): said is "X ahead" when the bootstrap
-    interval of P(X > Y) lies above ½ and the exact permutation test gives p ≤ 0.05,
-    "Y ahead" the other way round, else "not settled at n = (n, m)"."""
-    interval, p = improvement_interval(x, y), permutation_p(x, y)
-    return Verdict(interval, p, ruling(p, interval, 0.5, names, "ahead", (len(x), len(y))))
+def split_test(pooled, n, statistic):
+    """Exact two-sided test: statistic(X rows, Y rows) for every split of the pooled runs,
+    p the share at least as far from zero as the observed (the first n are X). statistic
+    takes arrays of shape (splits, n, ...) and (splits, m, ...) and returns one value per split."""
+    pooled = np.asarray(pooled, float)
+    everyone = np.arange(len(pooled))
+    observed = float(statistic(pooled[None, :n], pooled[None, n:])[0])
+    rows = splits(n, len(pooled) - n)
+    # The complement of each split: the runs left for Y, in order.
+    mask = np.ones((len(rows), len(pooled)), bool)
+    mask[np.arange(len(rows))[:, None], rows] = False
+    rest = np.broadcast_to(everyone, mask.shape)[mask].reshape(len(rows), -1)
+    extreme = 0
+    for i in range(0, len(rows), CHUNK):
+        values = statistic(pooled[rows[i:i + CHUNK]], pooled[rest[i:i + CHUNK]])
+        # Trap: the observed split computed in another order differs in its last bits.
+        extreme += int((np.abs(values) >= abs(observed) - 1e-12).sum())
+    return Test(observed, extreme / len(rows))
 
 
-def ruling(p, interval, even, names, word, n):
-    """The rule of docs/results/plan.md: p ≤ 0.05 and an interval wholly past `even`."""
-    if p <= ALPHA and interval[0] > even:
-        return f"{names[0]} {word}"
-    if p <= ALPHA and interval[1] < even:
-        return f"{names[1]} {word}"
-    return f"not settled at n = {n[0]}, {n[1]}"
+def mean_difference(x, y):
+    return x.mean(axis=1) - y.mean(axis=1)
+
+
+def means_test(x, y):
+    """Exact test of mean(X) = mean(Y) over all C(n + m, n) splits of the runs."""
+    return split_test(np.concatenate([np.asarray(x, float), np.asarray(y, float)]), len(x),
+                      mean_difference)
+
+
+def midranks(values):
+    """Ranks 1..N, tied values sharing their mean rank (inf, a run that never got there,
+    ranks last, tied with the other infs)."""
+    values = np.asarray(values, float)
+    order = np.argsort(values, kind="stable")
+    ranks = np.empty(len(values))
+    ranks[order] = np.arange(1, len(values) + 1)
+    for v in np.unique(values):
+        ranks[values == v] = ranks[values == v].mean()
+    return ranks
+
+
+def rank_test(x, y):
+    """Exact Mann-Whitney test: the means test on the pooled midranks. Its difference of
+    mean ranks moves with U alone (U = R_x − n(n+1)/2), so it is the Mann-Whitney test;
+    a censored value (inf) ranks last, tied with the other censored."""
+    ranks = midranks(np.concatenate([np.asarray(x, float), np.asarray(y, float)]))
+    return split_test(ranks, len(x), mean_difference)
+
+
+# --- Reproducibility: each run's distance from its group's median curve ----------------------
+# d_i = (1/V) Σ_v |R_iv − median_j R_jv|: how far run i lies from the typical run of its
+# group, over its V validations. A statistic of a run, so a group's mean over its runs
+# carries a t interval and two groups are compared by the same exact test (the medians
+# recomputed in every split, since they depend on who is in the group).
+def median_distances(curves):
+    """curves: (runs, validations) or (splits, runs, validations); one distance per run."""
+    curves = np.asarray(curves, float)
+    return np.abs(curves - np.median(curves, axis=-2, keepdims=True)).mean(axis=-1)
+
+
+def distance_difference(x, y):
+    return median_distances(x).mean(axis=1) - median_distances(y).mean(axis=1)
+
+
+def distance_test(a, b):
+    """Exact test of equal mean distance from the median curve; a, b: one curve per run."""
+    return split_test(np.concatenate([np.asarray(a, float), np.asarray(b, float)]), len(a),
+                      distance_difference)
+
+
+# --- Tests across k > 2 groups: 100,000 relabelings from generator seed 0 ---------------------
+def relabeling_p(groups, statistic, two_sided):
+    """p = (1 + relabelings as extreme as the observed) / (1 + relabelings); statistic maps
+    a (draws, N) array of pooled values, ordered as the groups, to one value per draw."""
+    pooled = np.concatenate([np.asarray(g, float) for g in groups])
+    observed = float(statistic(pooled[None])[0])
+    rng = np.random.default_rng(0)
+    extreme = 0
+    for i in range(0, RELABELINGS, CHUNK):
+        draws = pooled[rng.permuted(np.tile(np.arange(len(pooled)), (min(CHUNK, RELABELINGS - i), 1)),
+                                    axis=1)]
+        values = statistic(draws)
+        extreme += int(((np.abs(values) if two_sided else values)
+                        >= (abs(observed) if two_sided else observed) - 1e-12).sum())
+    return Test(observed, (1 + extreme) / (1 + RELABELINGS))
+
+
+# F = [Σ_g n_g (x̄_g − x̄)² / (k − 1)] / [Σ_g Σ_i (x_gi − x̄_g)² / (N − k)]
+# The one-way analysis of variance: between-group spread over within-group spread.
+def f_statistic(values, sizes):
+    """F of each row of values (…, N), its columns split into groups of the given sizes."""
+    edges = np.cumsum([0, *sizes])
+    parts = [values[..., a:b] for a, b in zip(edges[:-1], edges[1:])]
+    grand = values.mean(axis=-1)
+    between = sum(n * (p.mean(axis=-1) - grand) ** 2 for n, p in zip(sizes, parts)) / (len(sizes) - 1)
+    within = sum(((p - p.mean(axis=-1, keepdims=True)) ** 2).sum(axis=-1) for p in parts) \
+        / (edges[-1] - len(sizes))
+    return between / within
+
+
+def f_test(groups):
+    """Permutation test of the one-way F statistic: do the groups differ at all?
+    (No direction: it cannot show that they do not.)"""
+    sizes = [len(g) for g in groups]
+    return relabeling_p(groups, lambda v: f_statistic(v, sizes), two_sided=False)
+
+
+# J = Σ_{a < b} Σ_i Σ_j [1(x_ai > x_bj) + ½ 1(x_ai = x_bj)]
+# Jonckheere-Terpstra for the order group 1 > group 2 > ...: the Mann-Whitney counts of
+# every pair of groups in the claimed order; here centred on its mean under no order,
+# Σ_{a<b} n_a n_b / 2, so that its sign is the direction.
+def jonckheere(values, sizes):
+    edges = np.cumsum([0, *sizes])
+    parts = [values[..., a:b] for a, b in zip(edges[:-1], edges[1:])]
+    total = 0.0
+    for a, b in itertools.combinations(range(len(parts)), 2):
+        x, y = parts[a][..., :, None], parts[b][..., None, :]
+        total = total + ((x > y) + 0.5 * (x == y)).sum(axis=(-2, -1)) - sizes[a] * sizes[b] / 2
+    return total
+
+
+def order_test(groups):
+    """Two-sided permutation test of the Jonckheere-Terpstra statistic for the order of
+    `groups` (highest first); difference > 0 when the values fall in that order."""
+    sizes = [len(g) for g in groups]
+    return relabeling_p(groups, lambda v: jonckheere(v, sizes), two_sided=True)
+
+
+# --- A claim's test, and the family's -----------------------------------------------------------
+def intersection_union(tests):
+    """A claim that makes several comparisons holds only if each does (Berger, 1982).
+    tests: [(goes the claim's way, p)]. Returns (p, goes the claim's way): the largest p
+    when every comparison goes its way; else the smallest p of those that go against,
+    times the number of comparisons (Bonferroni), and the claim's way is False."""
+    against = [p for way, p in tests if not way]
+    if not against:
+        return max(p for _, p in tests), True
+    return min(1.0, len(tests) * min(against)), False
+
+
+def holm(ps):
+    """Holm's step-down adjusted p-values: the i-th smallest times (m − i + 1), made
+    non-decreasing; at most 0.05 keeps the chance of any false verdict at or under 5 %."""
+    ps = np.asarray(ps, float)
+    order = np.argsort(ps, kind="stable")
+    adjusted = np.minimum(1.0, np.maximum.accumulate(ps[order] * (len(ps) - np.arange(len(ps)))))
+    out = np.empty(len(ps))
+    out[order] = adjusted
+    return out
+
+
+def benjamini_hochberg(ps):
+    """Benjamini-Hochberg's adjusted p-values (false discovery rate): the i-th smallest
+    times m / i, made non-decreasing from the largest down."""
+    ps = np.asarray(ps, float)
+    order = np.argsort(ps, kind="stable")
+    scaled = ps[order] * len(ps) / np.arange(1, len(ps) + 1)
+    adjusted = np.minimum(1.0, np.minimum.accumulate(scaled[::-1])[::-1])
+    out = np.empty(len(ps))
+    out[order] = adjusted
+    return out
+
+
+def ruling(adjusted_p, claims_way, n):
+    """The plan's verdict on a claim from its family-adjusted p and its direction."""
+    if adjusted_p > ALPHA:
+        return f"not settled at n = {n}"
+    return "holds" if claims_way else "does not hold"
 
 
 def wilson_interval(k, n, z=1.96):
@@ -127,64 +308,6 @@ def wilson_interval(k, n, z=1.96):
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
     return max(0.0, centre - half), min(1.0, centre + half)
-
-
-# --- How far apart a group's runs lie: the width of Fig. 5a's band ---------------------------
-# spread = (1/V) Σ_v sd_i(R_iv): the sd over the seeds i of the validation return R_iv,
-# averaged over the V validations. A statistic of the group, not of a run: its interval
-# resamples the seeds, and two groups are compared by the difference of their spreads.
-def spread_over_seeds(curves):
-    """curves: one row of validation returns per seed, on the same steps."""
-    curves = np.asarray(curves, float)
-    return float(curves.std(axis=0, ddof=1).mean())
-
-
-def resampled_spreads(curves, rows):
-    """The spread of each resample of the seeds, rows[k] the seeds (row numbers) of the
-    k-th: spread_over_seeds for all of them in one array operation, the same numbers."""
-    return np.asarray(curves, float)[np.asarray(rows)].std(axis=1, ddof=1).mean(axis=1)
-
-
-def spread_interval(curves, level=0.95, seed=0):
-    """Percentile bootstrap interval of the spread, the seeds (rows) resampled. Trap: a
-    resample that draws a seed twice looks less spread, so the interval leans low."""
-    n = len(curves)
-    rng = np.random.default_rng(seed)
-    # One draw per resample, in this order: the intervals reproduce as first published.
-    values = resampled_spreads(curves, [rng.integers(0, n, n) for _ in range(BOOTSTRAP)])
-    low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
-
-
-def spread_difference_interval(a, b, level=0.95, seed=0):
-    """Bootstrap interval of spread(A) − spread(B), each group's seeds resampled on their own."""
-    n, m = len(a), len(b)
-    rng = np.random.default_rng(seed)
-    rows = [(rng.integers(0, n, n), rng.integers(0, m, m)) for _ in range(BOOTSTRAP)]
-    values = (resampled_spreads(a, [rows_a for rows_a, _ in rows])
-              - resampled_spreads(b, [rows_b for _, rows_b in rows]))
-    low, high = np.quantile(values, [(1 - level) / 2, (1 + level) / 2])
-    return float(low), float(high)
-
-
-def spread_permutation_p(a, b):
-    """Exact two-sided permutation test of equal spreads: the share of all splits of the
-    n + m runs into groups of n and m whose spreads differ at least as much as observed."""
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    pooled, n = np.concatenate([a, b]), len(a)
-    observed = abs(spread_over_seeds(a) - spread_over_seeds(b))
-    diffs = [abs(spread_over_seeds(pooled[list(split)])
-                 - spread_over_seeds(np.delete(pooled, split, axis=0)))
-             for split in itertools.combinations(range(len(pooled)), n)]
-    return float(np.mean(np.array(diffs) >= observed - 1e-12))
-
-
-def spread_verdict(a, b, names=("X", "Y")):
-    """Which band is wider: said is "X wider" when the interval of spread(X) − spread(Y)
-    lies above 0 and the permutation test gives p ≤ 0.05, "Y wider" the other way round,
-    else not settled."""
-    interval, p = spread_difference_interval(a, b), spread_permutation_p(a, b)
-    return Verdict(interval, p, ruling(p, interval, 0.0, names, "wider", (len(a), len(b))))
 
 
 # --- What a training run is summed up by: its validation rows (progress.csv) ------------------
@@ -200,3 +323,8 @@ def run_statistics(rows, budget, start, top=3.0):
     return {"mean": float(late.mean()) if len(late) else math.nan,
             "share": float((returns >= top).mean()) if len(returns) else math.nan,
             "first": float(at_top[0]) if at_top else math.inf}
+
+
+def window_mean(rows, first, last):
+    """A run's mean validation return over the validations at steps first..last."""
+    return float(np.mean([r["eval_return"] for r in rows if first <= r["step"] <= last]))

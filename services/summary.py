@@ -109,11 +109,12 @@ def comparison_groups(run_dirs):
 
 
 def compare(run_dirs, budget=None, start=None, top=3.0):
-    """Per group: each statistic of docs/results/plan.md per seed, its mean with a bootstrap
-    95 % interval over the seeds, and its IQM; per pair of groups: P(X > Y) with its
-    interval, the exact permutation p, the verdict and, where not settled, the seeds that
-    would settle it. budget: the steps every run is judged on (default: the shortest
-    run's); start: where the mean validation return begins (default: a quarter of it).
+    """Per group: each statistic of docs/results/plan.md per seed and its mean with the
+    95 % t interval over the seeds; per pair of groups: P(X > Y) with Newcombe's interval
+    and the exact test's p, unadjusted. These are the secondary comparisons: the claims'
+    tests, adjusted for their number, are `figures.py STUDY --verdicts` (services/claims.py).
+    budget: the steps every run is judged on (default: the shortest run's); start: where
+    the mean validation return begins (default: a quarter of it).
     Returns each run's values: {run_dir: {"group", "seed", statistic: value}}."""
     members = comparison_groups(run_dirs)
     groups = {name: [run_folder.read_progress(d) for d in dirs] for name, dirs in members.items()}
@@ -123,14 +124,15 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
                for name, runs in groups.items()}
     print(f"{len(groups)} group(s): " + ", ".join(f"{name} n = {len(runs)}"
                                                  for name, runs in groups.items())
-          + f"; every run judged on its first {budget} steps; intervals: 95 % bootstrap over "
-            "seeds")
+          + f"; every run judged on its first {budget} steps; intervals: 95 % over seeds "
+            "(t; Newcombe's for P); p: exact tests, unadjusted (secondary comparisons: the "
+            "claims' tests are --verdicts)")
     width = max(len(name) for name in groups)
     for key, title in (("mean", f"mean validation return, steps {start}-{budget}"),
                        ("share", f"share of validations >= {top}, steps up to {budget}")):
         statistic(title, {name: [r[key] for r in runs] for name, runs in per_run.items()}, width)
-    spread_of_groups(groups, budget, width)
-    print(f"\nfirst step >= {top} (within {budget} steps)")
+    distances = distance_of_groups(groups, budget, width)
+    print(f"\nfirst step >= {top} (within {budget} steps; never: last; exact Mann-Whitney test)")
     for name, runs in per_run.items():
         firsts = [r["first"] for r in runs]
         reached = [f for f in firsts if math.isfinite(f)]
@@ -140,30 +142,37 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
     for a, b in itertools.combinations(per_run, 2):
         # Earlier is better: P(first of X < first of Y), "never" later than any step.
         x, y = [-r["first"] for r in per_run[a]], [-r["first"] for r in per_run[b]]
-        low, high = stats.improvement_interval(x, y)
-        print(f"  P({a} there before {b}) = {stats.probability_of_improvement(x, y):.2f} "
-              f"[{low:.2f}, {high:.2f}]")
+        print(f"  P({a} there before {b}) = {comparison(x, y, stats.rank_test)}")
     return {run_dir: {"group": name, "seed": read_settings(run_dir)["config"].seed,
                       "mean_return": s["mean"], "share_at_top": s["share"],
-                      "first_at_top": s["first"]}
-            for name, dirs in members.items() for run_dir, s in zip(dirs, per_run[name])}
+                      "first_at_top": s["first"],
+                      **({"distance_from_median": distances[name][k]} if name in distances else {})}
+            for name, dirs in members.items() for k, (run_dir, s) in enumerate(zip(dirs, per_run[name]))}
+
+
+def comparison(x, y, test=stats.means_test):
+    """P(X > Y) [Newcombe's 95 % interval], and the exact test's two-sided p."""
+    low, high = stats.newcombe_interval(x, y)
+    return (f"{stats.probability_of_improvement(x, y):.2f} [{low:.2f}, {high:.2f}], "
+            f"p = {test(x, y).p:.3g}")
+
+
+def group_line(name, x, width):
+    """A group's mean over its seeds, its t interval (none at n = 1), IQM and every seed."""
+    interval = stats.t_interval(x)
+    shown = "" if interval is None else "[{:6.3f}, {:6.3f}]".format(*interval)
+    return (f"  {name:{width}s}  {np.mean(x):6.3f} {shown:16s}  IQM {stats.iqm(x):6.3f}  seeds: "
+            + " ".join(f"{v:.3f}" for v in x))
 
 
 def statistic(title, values, width):
-    """One statistic of --compare: per group its mean over the seeds with a bootstrap
-    interval, its IQM and every seed's value; per pair P(X > Y), the permutation p and
-    the verdict (stats.verdict)."""
+    """One statistic of --compare: per group its mean over the seeds with its t interval,
+    its IQM and every seed's value; per pair P(X > Y) and the exact means test's p."""
     print(f"\n{title}")
     for name, x in values.items():
-        low, high = stats.bootstrap_interval(x)
-        print(f"  {name:{width}s}  {np.mean(x):6.3f} [{low:6.3f}, {high:6.3f}]  IQM "
-              f"{stats.iqm(x):6.3f}  seeds: " + " ".join(f"{v:.3f}" for v in x))
+        print(group_line(name, x, width))
     for a, b in itertools.combinations(values, 2):
-        x, y = values[a], values[b]
-        (low, high), p, said = stats.verdict(x, y, (a, b))
-        need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
-        print(f"  P({a} > {b}) = {stats.probability_of_improvement(x, y):.2f} "
-              f"[{low:.2f}, {high:.2f}], permutation p = {p:.3f}: {said}" + settle_note(need))
+        print(f"  P({a} > {b}) = {comparison(values[a], values[b])}")
 
 
 def compare_goals(goals, episodes):
@@ -172,46 +181,40 @@ def compare_goals(goals, episodes):
     episodes: {env id: episodes per policy}."""
     print(f"{len(goals)} group(s): " + ", ".join(f"{name} n = {len(next(iter(g.values())))}"
                                                 for name, g in goals.items())
-          + "; intervals: 95 % bootstrap over seeds (policies), never over pooled episodes")
+          + "; intervals: 95 % over seeds (policies), never over pooled episodes; p: exact "
+            "tests, unadjusted")
     width = max(len(name) for name in goals)
     for env_id, n in episodes.items():
         statistic(f"goal rate on {env_id}, {n} episodes per policy",
                   {name: [k / n for k in g[env_id]] for name, g in goals.items()}, width)
 
 
-def settle_note(need):
-    if need is None:
-        return ""
-    if need > 1000:
-        return " (over 1000 seeds per group would settle it: the difference is small beside the spread)"
-    return f" (about {need} seeds per group would settle it)"
-
-
-def spread_of_groups(groups, budget, width):
-    """--compare's spread over seeds (stats.spread_over_seeds) of each group of two or more
-    runs, and the verdict on each pair: which band of Fig. 5a is wider."""
+def distance_of_groups(groups, budget, width):
+    """--compare's reproducibility: each run's mean distance from its group's median curve
+    (stats.median_distances), for each group of two or more runs, and per pair P(X > Y)
+    and the exact test that recomputes the medians in every split. Returns {group: distances}."""
     curves = {}
     for name, runs in groups.items():
         steps = {tuple(r["step"] for r in rows if r["step"] <= budget) for rows in runs}
         if len(steps) > 1:
             raise UsageError(f"{name}: its runs are not validated at the same steps, so "
-                             "their spread over seeds is not defined")
+                             "their distance from the group's median curve is not defined")
         if len(runs) > 1:
             curves[name] = [[r["eval_return"] for r in rows if r["step"] <= budget]
                             for rows in runs]
     if not curves:
-        return
-    print(f"\nspread over seeds: sd of the validation return over the seeds, averaged over "
-          f"the validations up to {budget}")
-    for name, c in curves.items():
-        low, high = stats.spread_interval(c)
-        print(f"  {name:{width}s}  {stats.spread_over_seeds(c):6.3f} [{low:6.3f}, {high:6.3f}]")
+        return {}
+    distances = {name: [float(d) for d in stats.median_distances(c)] for name, c in curves.items()}
+    print(f"\ndistance from the group's median curve: each run's mean |return - median|, "
+          f"validations up to {budget}")
+    for name, d in distances.items():
+        print(group_line(name, d, width))
     for a, b in itertools.combinations(curves, 2):
-        if len(curves[a][0]) != len(curves[b][0]):
-            continue                       # validated at other steps: no comparison
-        (low, high), p, said = stats.spread_verdict(curves[a], curves[b], (a, b))
-        print(f"  spread({a}) - spread({b}) [{low:.3f}, {high:.3f}], permutation "
-              f"p = {p:.3f}: {said}")
+        if len(curves[a][0]) == len(curves[b][0]):     # else validated at other steps
+            low, high = stats.newcombe_interval(distances[a], distances[b])
+            print(f"  P({a} > {b}) = {stats.probability_of_improvement(distances[a], distances[b]):.2f} "
+                  f"[{low:.2f}, {high:.2f}], p = {stats.distance_test(curves[a], curves[b]).p:.3g}")
+    return distances
 
 
 def write_per_seed(path, rows):

@@ -33,7 +33,7 @@ def test_summary_reports_each_run_and_each_algorithm(runs):
     assert "sac: reached 3.0 in" in result.stdout and "ppo: reached 3.0 in" in result.stdout
 
 
-def test_compare_prints_statistics_over_seeds_and_a_verdict_per_pair(runs, tmp_path):
+def test_compare_prints_statistics_over_seeds_and_p_per_pair_without_a_verdict(runs, tmp_path):
     csv = tmp_path / "per-seed.csv"
     result = run("figures.py", runs / "sac", runs / "ppo", "--compare", "--budget", 20,
                  "--csv", csv)
@@ -41,14 +41,31 @@ def test_compare_prints_statistics_over_seeds_and_a_verdict_per_pair(runs, tmp_p
     assert "2 group(s): ppo n = 1, sac n = 1; every run judged on its first 20 steps" \
         in result.stdout
     assert "mean validation return, steps 5-20" in result.stdout
-    # One seed against one: the permutation test cannot go below 1, nothing is settled.
-    assert "P(ppo > sac) = " in result.stdout and "not settled at n = 1, 1" in result.stdout
-    # The per-seed values behind it, one row per group and seed, as printed.
+    # One seed against one: both splits are as extreme as the observed, p = 1; these are
+    # secondary comparisons, so no line says "holds" or "ahead".
+    assert "P(ppo > sac) = " in result.stdout and ", p = 1\n" in result.stdout
+    assert "ahead" not in result.stdout and "holds" not in result.stdout
+    # The per-seed values behind it, one row per group and seed, as printed; no distance
+    # from a median curve of one run.
     header, *rows = csv.read_text().splitlines()
     assert header == "group,seed,mean_return,share_at_top,first_at_top"
     assert [row.split(",")[:2] for row in rows] == [["ppo", "0"], ["sac", "0"]]
     mean_ppo = float(rows[0].split(",")[2])
-    assert f"ppo  {mean_ppo:6.3f} [" in result.stdout
+    assert f"ppo  {mean_ppo:6.3f} " in result.stdout
+
+
+def test_verdicts_print_the_familys_table_and_need_a_study_folder(runs):
+    rerun = Path(figures.__file__).parent / "docs" / "results" / "rerun"
+    result = run("figures.py", rerun, "--verdicts")
+    assert result.returncode == 0, result.stderr
+    glance, table = result.stdout.split("\n\n")
+    assert glance.startswith("| paper's claim | paper's equations | authors' code |")
+    assert len(glance.splitlines()) == 2 + 7 and len(table.splitlines()) == 2 + 14
+    assert "| Holm p | BH p | verdict |" in table.splitlines()[0]
+    wrong = run("figures.py", runs / "sac", "--verdicts")
+    assert wrong.returncode == 2 and "is no study folder: it has no fig5a/" in wrong.stderr
+    both = run("figures.py", rerun, "--verdicts", "--compare")
+    assert both.returncode == 2 and "not --compare" in both.stderr
 
 
 def test_goals_counts_each_policys_goals_as_its_kept_rollouts_say(monkeypatch, capsys):
@@ -66,7 +83,7 @@ def test_goals_counts_each_policys_goals_as_its_kept_rollouts_say(monkeypatch, c
     assert [v["goals_Laelaps-Ramp10-v0"] for v in counted.values()] == kept
     assert [(v["group"], v["seed"]) for v in counted.values()] == [("sac", 0), ("sac", 1)]
     out = capsys.readouterr().out
-    assert "1 group(s): sac n = 2; intervals: 95 % bootstrap over seeds (policies)" in out
+    assert "1 group(s): sac n = 2; intervals: 95 % over seeds (policies)" in out
     assert "goal rate on Laelaps-Ramp10-v0, 3 episodes per policy" in out
     assert f"seeds: {kept[0] / 3:.3f} {kept[1] / 3:.3f}" in out
 

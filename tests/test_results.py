@@ -16,9 +16,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.summary import compare, compare_goals, group_by_algo, group_by_setting
+from scipy import stats as scipy_stats
+
+from services.summary import compare, compare_goals, comparison, group_by_algo, group_by_setting
 from services.policies import GOAL_EPISODES, load_policy, rollout, rollout_env
-from services import run_folder, stats
+from services import claims, run_folder, stats
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
@@ -131,7 +133,9 @@ def test_the_reruns_comparisons_and_per_seed_files_are_what_figures_gives(experi
     assert kept_csv(RERUN / f"{name}.csv") == [
         {"group": v["group"], "seed": str(v["seed"]), "mean_return": str(v["mean_return"]),
          "share_at_top": str(v["share_at_top"]),
-         "first_at_top": "never" if v["first_at_top"] == math.inf else str(v["first_at_top"])}
+         "first_at_top": "never" if v["first_at_top"] == math.inf else str(v["first_at_top"]),
+         **({"distance_from_median": str(v["distance_from_median"])}
+            if "distance_from_median" in v else {})}
         for v in values.values()]
     if experiment != "fig5a":
         return
@@ -146,41 +150,25 @@ def test_the_reruns_comparisons_and_per_seed_files_are_what_figures_gives(experi
         for label in goals for k, seed in enumerate(seeds[label])]
 
 
-# The verdict table: docs/results/plan.md, "The claims and their statistics". Each claim,
-# the statistic it is judged by, its experiment, and its comparisons as (X, Y, what the
-# claim says): X (X ahead of Y, or X wider) or "either" (a difference, in some direction).
-CLAIMS = [
-    ("SAC is the most sample-efficient, at the top after 8K steps", "first", "fig5a",
-     [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
-    ("", "share", "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
-    ("SAC is the most stable", "share", "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
-    ("", "goals Laelaps-Ramp10-v0", "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
-    ("PPO reaches DDPG's level only after about 19K steps", "mean", "fig5a",
-     [("ddpg", "ppo", "ddpg")]),
-    ("DDPG suffers the most from reproducibility (the widest band)", "spread", "fig5a",
-     [("ddpg", "sac", "ddpg"), ("ddpg", "ppo", "ddpg")]),
-    ("only SAC reaches the top of the varying ramp (Fig. 5b)", "goals Laelaps-VaryingRamp-v0",
-     "fig5a", [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]),
-    ("SAC is mainly sensitive to α (Fig. 4a)", "mean", "fig4a",
-     [(value, "150", "either") for value in ("15", "50", "500", "1500")]),
-    ("DDPG: Adam first, AdaBound a bit slower, SGD third (Fig. 4b)", "mean", "fig4b",
-     [("adam", "adabound", "adam"), ("adabound", "sgd", "adabound")]),
-]
+# --- The verdicts: the plan's primary family (services/claims.py) --------------------------------
 STATISTICS = {"first": "first step at 3.0", "share": "share of validations at 3.0",
-              "mean": "mean validation return", "spread": "spread over seeds",
+              "mean": "mean validation return", "distance": "distance from the median curve",
               **{f"goals {env_id}": f"goal rate, {ramp} ramp" for env_id, ramp in
                  zip(GOAL_EPISODES, ("training", "varying", "long"))}}
 
 
 def per_seed(statistic, runs, budget, start):
-    """A group's values of a statistic, one per seed; of the spread, its seeds' curves."""
+    """A group's values of a statistic, one per seed (the distance: from its own median)."""
     if statistic.startswith("goals "):
         env_id = statistic.split()[1]
         (counts,) = kept_goals(runs).values()
         return [k / GOAL_EPISODES[env_id] for k in counts[env_id]]
     rows = [run_folder.read_progress(run) for run in runs]
-    if statistic == "spread":
-        return [[r["eval_return"] for r in run if r["step"] <= budget] for run in rows]
+    if statistic == "distance":
+        if len(rows) < 2:
+            return []
+        return list(stats.median_distances([[r["eval_return"] for r in run if r["step"] <= budget]
+                                            for run in rows]))
     return [stats.run_statistics(run, budget, start)[statistic] for run in rows]
 
 
@@ -188,132 +176,91 @@ def hashable(x):
     return tuple(map(hashable, x)) if isinstance(x, (list, tuple)) else x
 
 
-@functools.cache                         # the verdicts and the figures' tables share most
+@functools.cache                         # the figures' tables share their columns
 def estimate(statistic, x):
     if statistic == "first":
         reached = sum(map(math.isfinite, x))
         return (f"median {np.median(x):.0f}, " if reached * 2 > len(x) else "") + \
             f"{reached}/{len(x)} get there"
-    if statistic == "spread":
-        if len(x) < 2:
-            return "none at n = 1"
-        return "{:.3f} [{:.3f}, {:.3f}]".format(stats.spread_over_seeds(x), *stats.spread_interval(x))
+    if not x:
+        return "none at n = 1"
     if len(x) < 2:
         return f"{x[0]:.3f}"             # no interval at n = 1
-    return "{:.3f} [{:.3f}, {:.3f}]".format(np.mean(x), *stats.bootstrap_interval(x))
+    return "{:.3f} [{:.3f}, {:.3f}]".format(np.mean(x), *stats.t_interval(x))
 
 
-@functools.cache
-def judged(statistic, x, y, names):
-    """(what comparing X with Y shows, by the plan's rule; the name ruled better, or None)."""
-    n = (len(x), len(y))
-    if statistic == "first":              # earlier is better, "never" last; P alone
-        fx, fy = [-f for f in x], [-f for f in y]
-        low, high = stats.improvement_interval(fx, fy)
-        return (f"P({names[0]} there before {names[1]}) = "
-                f"{stats.probability_of_improvement(fx, fy):.2f} [{low:.2f}, {high:.2f}]", None)
-    if statistic == "spread":
-        if min(n) < 2:
-            return f"{names[0]} against {names[1]}: no spread at n = {n[0]}, {n[1]}", None
-        interval, p, said = stats.spread_verdict(x, y, names)
-        return (f"spread({names[0]}) − spread({names[1]}) [{interval[0]:.3f}, {interval[1]:.3f}], "
-                f"p = {p:.3f}: {said}", said.removesuffix(" wider") if "wider" in said else None)
-    interval, p, said = stats.verdict(x, y, names)
-    need = stats.seeds_to_settle(x, y) if said.startswith("not settled") else None
-    return (f"P({names[0]} > {names[1]}) = {stats.probability_of_improvement(x, y):.2f} "
-            f"[{interval[0]:.2f}, {interval[1]:.2f}], p = {p:.3f}: {said}"
-            + ("" if need is None else " (over 1000 seeds to settle)" if need > 1000
-               else f" (about {need} seeds to settle)"),
-            said.removesuffix(" ahead") if "ahead" in said else None)
+def test_the_verdict_tables_are_the_plans_family_applied_to_the_kept_runs():
+    rows = claims.verdicts(RERUN)
+    assert quoted_table("at-a-glance") == claims.glance_table(rows)
+    assert quoted_table("verdicts") == claims.verdict_table(rows)
 
 
-def claim_ruled(comparisons, outcomes):
-    """The plan's rule for a claim: every comparison its way, one the other way, or neither."""
-    said = [claimed for _, _, claimed in comparisons]
-    if said[0] == "either":
-        return "holds" if any(outcomes) else "not settled"
-    if all(o == c for o, c in zip(outcomes, said)):
-        return "holds"
-    if any(o is not None and o != c for o, c in zip(outcomes, said)):
-        return "does not hold"
-    return "not settled"
+def test_the_familys_share_tests_are_scipys_and_its_adjustment_is_holms():
+    # One claim recomputed apart from services/stats.py: "SAC is the most stable", each
+    # form's two exact tests by scipy, joined by the intersection-union rule by hand.
+    tests = claims.family(RERUN)
+    for form, suffix in FORMS.items():
+        share = {name: per_seed("share", runs, 20_000, 0)
+                 for name, runs in groups_of("fig5a", suffix).items()}
+        ps, ways = [], []
+        for other in ("ddpg", "ppo"):
+            x, y = share["sac"], share[other]
+            ps.append(scipy_stats.permutation_test(
+                (x, y), lambda a, b, axis: np.abs(a.mean(axis=axis) - b.mean(axis=axis)),
+                permutation_type="independent", n_resamples=np.inf, alternative="greater",
+                vectorized=True).pvalue)
+            ways.append(np.mean(x) > np.mean(y))
+        expected = max(ps) if all(ways) else min(1.0, 2 * min(p for p, w in zip(ps, ways) if not w))
+        (stable,) = [t for t in tests if t.claim == "SAC is the most stable" and t.form == form]
+        assert stable.p == pytest.approx(expected, abs=1e-12)
+    # Holm by its definition: the k-th smallest of m times (m - k + 1), running maximum.
+    raw = sorted(t.p for t in tests)
+    adjusted = [min(1.0, max((len(raw) - j) * raw[j] for j in range(k + 1))) for k in range(len(raw))]
+    assert sorted(stats.holm([t.p for t in tests])) == pytest.approx(adjusted)
 
 
-def test_a_claim_holds_only_when_every_comparison_goes_its_way():
-    # The plan's rule on outcomes counted by hand: each comparison (X, Y, claimed) is ruled
-    # X, Y or None (not settled).
-    two = [("sac", "ddpg", "sac"), ("sac", "ppo", "sac")]
-    assert claim_ruled(two, ["sac", "sac"]) == "holds"
-    assert claim_ruled(two, ["sac", None]) == "not settled"
-    assert claim_ruled(two, [None, "ppo"]) == "does not hold"        # one the other way
-    sensitivity = [("15", "150", "either"), ("500", "150", "either")]
-    assert claim_ruled(sensitivity, [None, "150"]) == "holds"         # a difference, either way
-    assert claim_ruled(sensitivity, [None, None]) == "not settled"
+PAIRS = [("ddpg", "ppo"), ("ddpg", "sac"), ("ppo", "sac")]
+SECONDARY = ["mean", "share", "first", "distance"] + [f"goals {env_id}" for env_id in GOAL_EPISODES]
 
 
-def verdict_rows():
-    """[(claim, form, statistic, estimates, comparisons, the claim's verdict, outcomes)], one
-    per claim, statistic and form; outcomes pair each comparison with the name ruled better."""
-    rows = []
-    for claim, statistic, experiment, comparisons in CLAIMS:
-        for form, suffix in FORMS.items():
-            if not (RERUN / f"{experiment}{suffix}").exists():
-                rows.append((claim, form, statistic, "not trained yet", "", "", None))
-                continue
-            budget, start = BUDGETS[experiment]
-            values = {name: hashable(per_seed(statistic, runs, budget, start))
-                      for name, runs in groups_of(experiment, suffix).items()}
-            named = dict.fromkeys(name for x, y, _ in comparisons for name in (x, y))
-            shown = [name for name in (named if experiment == "fig5a" else values) if name in named]
-            said = [judged(statistic, values[x], values[y], (x, y)) for x, y, _ in comparisons]
-            outcomes = None if statistic == "first" else [better for _, better in said]
-            rows.append((claim, form, statistic,
-                         "; ".join(f"{name} {estimate(statistic, values[name])} ({len(values[name])})"
-                                   for name in shown),
-                         "; ".join(text for text, _ in said),
-                         "no rule: P alone" if outcomes is None else claim_ruled(comparisons, outcomes),
-                         outcomes and list(zip(comparisons, outcomes))))
-    return rows
-
-
-def verdict_table():
-    """The page's verdict table: one row per claim, statistic and form."""
-    lines = ["| paper's claim | form | statistic | per group: mean [95 % interval over seeds] (n) "
-             "| comparisons, by the plan's rule | the claim |", "|---|---|---|---|---|---|"]
-    for claim, form, statistic, estimates, said, ruled, _ in verdict_rows():
-        lines.append(f"| {claim if form == next(iter(FORMS)) else ''} | {form} | "
-                     f"{STATISTICS[statistic]} | {estimates} | {said} | {ruled} |")
+def secondary_table():
+    """The page's secondary comparisons of Fig. 5a: per form and pair, on every statistic,
+    P(X > Y) [Newcombe's 95 % interval] and the exact test's unadjusted p; no verdict."""
+    lines = ["| form | X, Y | " + " | ".join(STATISTICS[c] for c in SECONDARY) + " |",
+             "|---" * (len(SECONDARY) + 2) + "|"]
+    budget, start = BUDGETS["fig5a"]
+    for form, suffix in FORMS.items():
+        groups = groups_of("fig5a", suffix)
+        for a, b in PAIRS:
+            cells = []
+            for statistic in SECONDARY:
+                x, y = (per_seed(statistic, groups[name], budget, start) for name in (a, b))
+                if statistic == "first":          # earlier is better, never last
+                    cells.append(comparison([-v for v in x], [-v for v in y], stats.rank_test))
+                elif statistic == "distance":     # the medians recomputed in every split
+                    low, high = stats.newcombe_interval(x, y)
+                    p = stats.distance_test(*(per_seed_curves(groups[name], budget) for name in (a, b))).p
+                    cells.append(f"{stats.probability_of_improvement(x, y):.2f} [{low:.2f}, {high:.2f}], "
+                                 f"p = {p:.3g}")
+                else:
+                    cells.append(comparison(x, y))
+            lines.append(f"| {form} | {a}, {b} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
-def glance_table():
-    """Each claim's verdict per form, every comparison of all its statistics by the plan's rule."""
-    verdicts, claim = {}, None
-    for name, form, _, _, _, ruled, outcomes in verdict_rows():
-        claim = name or claim                       # "" goes on with the claim above
-        pairs = verdicts.setdefault((claim, form), [])
-        if ruled == "" or ruled.startswith("no rule"):
-            pairs.append(None if ruled == "" else ())
-        else:
-            pairs.append(tuple(outcomes))
-    lines = ["| paper's claim | " + " | ".join(FORMS) + " |", "|---" * (len(FORMS) + 1) + "|"]
-    for claim in dict.fromkeys(c for c, _ in verdicts):
-        cells = []
-        for form in FORMS:
-            pairs = verdicts[(claim, form)]
-            if None in pairs:
-                cells.append("not trained yet")
-                continue
-            flat = [pair for stat in pairs for pair in stat]
-            cells.append(claim_ruled([c for c, _ in flat], [o for _, o in flat]))
-        lines.append(f"| {claim} | " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
+def per_seed_curves(runs, budget):
+    return [[r["eval_return"] for r in run_folder.read_progress(run) if r["step"] <= budget]
+            for run in runs]
+
+
+def test_the_secondary_table_is_what_the_kept_runs_give():
+    assert quoted_table("secondary") == secondary_table()
 
 
 def group_table(experiment):
     """The page's table of one figure: each group of both forms, each statistic over the
-    seeds (mean and 95 % bootstrap interval); of Fig. 5a also the final policies' goal rates."""
-    columns = ["mean", "share", "first", "spread"] + (
+    seeds (mean and 95 % t interval); of Fig. 5a also the final policies' goal rates."""
+    columns = ["mean", "share", "first", "distance"] + (
         [f"goals {env_id}" for env_id in GOAL_EPISODES] if experiment == "fig5a" else [])
     lines = ["| form | group | n | " + " | ".join(STATISTICS[c] for c in columns) + " |",
              "|---" * (len(columns) + 3) + "|"]
@@ -332,11 +279,6 @@ def quoted_table(name):
     match = re.search(rf"<!-- table: {name} -->\n(.*?\n)\n", REPORT.read_text(), re.S)
     assert match, f"no table {name} in {REPORT}"
     return match.group(1)
-
-
-def test_the_verdict_tables_are_the_plans_rule_applied_to_the_kept_runs():
-    assert quoted_table("verdicts") == verdict_table()
-    assert quoted_table("at-a-glance") == glance_table()
 
 
 @pytest.mark.parametrize("experiment", BUDGETS)
