@@ -1,16 +1,26 @@
-"""Rewrite what docs/results.md and docs/results/rerun/ derive from the kept runs, after a
-run has landed (docs/results/rerun/README.md): every EXPERIMENT.txt and .csv that
+"""Land finished runs in the rerun and rewrite what docs/results.md and docs/results/rerun/
+derive from the kept runs (docs/results/rerun/README.md): every EXPERIMENT.txt and .csv that
 `figures.py --compare` and `--goals --csv` give, and every table of the two pages, each by
 the function of tests/test_results.py that checks it. The prose stays as written; read
 it again against the new tables.
 
-    python -m tests.refresh_results
+    python -m tests.refresh_results                    # the tables and files alone
+    python -m tests.refresh_results RUN_DIR ...        # land finished Fig. 5a runs first
+
+Landing a run: its config.json and progress.csv go to its experiment's folder, from
+unfinished/ out; its final policy to policies/NAME.pt (evaluate.py --export-policy) and
+that policy's rollouts on the three ramps to rollouts/NAME.txt (evaluate.py: 20 episodes
+of the training ramp, 10 of the varying and of the long ramp, from seed 100).
 """
 import contextlib
 import io
 import re
+import shutil
+import subprocess
 import sys
+from pathlib import Path
 
+from services import run_folder
 from services.policies import GOAL_EPISODES
 from services.summary import compare, compare_goals, group_by_algo, write_per_seed
 from services import claims
@@ -55,7 +65,47 @@ def replace_table(path, name, table):
     path.write_text(text)
 
 
-def main():
+def land(run):
+    """Keep one finished Fig. 5a run, its policy and its rollouts; refuses an unfinished run."""
+    run = Path(run)
+    settings = run_folder.read_settings(run)
+    rows = run_folder.read_progress(run)
+    if not rows or rows[-1]["step"] != settings["config"].total_steps:
+        sys.exit(f"{run} has not finished: its last row is at step {rows[-1]['step'] if rows else 0}")
+    experiment = run.parent.name
+    kept_run = kept.RERUN / experiment / run.name
+    if not experiment.startswith("fig5a") or kept_run.exists():
+        sys.exit(f"{run}: not a Fig. 5a run, or {kept_run} is kept already")
+    name = claims.policy_name(run)
+    policy = (kept.RERUN / "policies" / f"{name}.pt").relative_to(kept.REPORT.parents[1])
+    evaluate = [sys.executable, "evaluate.py"]
+    root = kept.REPORT.parents[1]
+    subprocess.run([*evaluate, str(run), "--export-policy", str(policy)], cwd=root, check=True)
+    text = "".join(subprocess.run([*evaluate, str(policy), *extra], cwd=root, check=True,
+                                  capture_output=True, text=True).stdout
+                   for extra in (["--episodes", "20"],
+                                 ["--env", "Laelaps-VaryingRamp-v0", "--episodes", "10"],
+                                 ["--env", "Laelaps-LongRamp-v0", "--episodes", "10"]))
+    (kept.RERUN / "rollouts" / f"{name}.txt").write_text(text)
+    kept_run.mkdir()
+    for file in ("config.json", "progress.csv"):
+        shutil.copy(run / file, kept_run / file)
+    waiting = kept.RERUN / "unfinished" / experiment / run.name
+    if waiting.exists():
+        shutil.rmtree(waiting)
+    for folder in (waiting.parent, waiting.parent.parent):
+        if folder.exists() and not any(folder.iterdir()):
+            folder.rmdir()
+    print(f"landed {kept_run.relative_to(root)}, {policy}")
+
+
+def main(runs):
+    if runs:
+        for run in runs:
+            land(run)
+        # Afresh: tests/test_results.py lists the kept runs as it is imported.
+        subprocess.run([sys.executable, "-m", "tests.refresh_results"], check=True)
+        return
     comparison_files()
     rows = claims.verdicts(kept.RERUN)
     for name, table in (("at-a-glance", claims.glance_table(rows)),
@@ -69,4 +119,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
