@@ -310,6 +310,8 @@ def main(argv=None):
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    if jobs and (note := numerics.bits_note()):
+        print(note, file=sys.stderr)
     if args.ray and jobs:
         from services import cluster               # imports ray: only here
         return cluster.run_all(jobs, args.ray, args.cpus_per_run or 1, resume_command(args, jobs))

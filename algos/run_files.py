@@ -36,7 +36,8 @@ def read_data(path, limit):
     block its reader for ever and a device like /dev/zero never ends, so the kind and the
     size are checked on the opened file, before anything is read. ValueError naming what
     the path holds instead; OSError if it cannot be opened."""
-    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)      # a FIFO opens at once, unread
+    # A FIFO opens at once, unread; O_BINARY: Windows would otherwise translate line ends.
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     with os.fdopen(fd, "rb") as f:
         info = os.fstat(fd)
         if not stat.S_ISREG(info.st_mode):
@@ -68,7 +69,8 @@ def write_by_rename(path, write):
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
     try:
-        os.fchmod(fd, 0o666 & ~umask())       # mkstemp makes it 0600: a run folder is shared
+        if hasattr(os, "fchmod"):             # not on Windows before Python 3.13
+            os.fchmod(fd, 0o666 & ~umask())   # mkstemp makes it 0600: a run folder is shared
         with os.fdopen(fd, "wb") as f:
             write(f)
         os.replace(tmp, path)
@@ -157,7 +159,8 @@ class ProgressLog:
             writer.writeheader()
         writer.writerow(row)
         data = text.getvalue().encode()
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT | getattr(os, "O_BINARY", 0),
+                     0o666)
         try:
             size = os.lseek(fd, 0, os.SEEK_END)
             try:

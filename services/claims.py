@@ -146,8 +146,8 @@ def fig4_claims(study, form):
     for name in ("fig4a", "fig4b"):
         groups = fig4_runs(study, name, form)
         mean[name] = (sizes(groups), {
-            name: [stats.run_statistics(run_folder.read_progress(run), budget, start, TOP)["mean"]
-                   for run in runs] for name, runs in groups.items()})
+            setting: [stats.run_statistics(run_folder.read_progress(run), budget, start, TOP)["mean"]
+                      for run in runs] for setting, runs in groups.items()})
     (n_a, alpha), (n_b, optimizer) = mean["fig4a"], mean["fig4b"]
     f = stats.f_test(list(alpha.values()))
     order = stats.order_test([optimizer[k] for k in ("adam", "adabound", "sgd")])

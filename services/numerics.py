@@ -110,10 +110,58 @@ def cpu_model():
     return platform.processor() or platform.machine()
 
 
+def cpu_flags():
+    """The CPU's feature flags as Linux lists them, or None where the system does not say."""
+    try:
+        with open("/proc/cpuinfo") as info:
+            for line in info:
+                if line.startswith("flags"):
+                    return set(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return None
+
+
+def why_bits_differ(system=None, machine=None, flags=None, libc=None):
+    """Why portable numerics are not expected to give the recorded bits here (the kept runs', the labs'
+    tables, tests/test_numerics.py's), or None where they can: Linux on an x86-64 CPU with
+    AVX2 and FMA, with glibc, whose maths library the physics calls. Elsewhere runs still
+    repeat their own numbers, seed for seed, on the same machine. The arguments default
+    to this machine's."""
+    system = system or sys.platform
+    machine = machine or platform.machine()
+    flags = cpu_flags() if flags is None else flags
+    libc = libc if libc is not None else platform.libc_ver()[0]
+    if machine.lower() not in ("x86_64", "amd64"):
+        return f"the CPU is {machine}, not x86-64"
+    if not system.startswith("linux"):
+        return f"the system is {system}, whose maths library is not glibc's"
+    if libc != "glibc":
+        return f"the C library is {libc or 'not glibc'}, whose maths functions differ from glibc's"
+    missing = [flag for flag in ("avx2", "fma") if flag not in (flags or ())]
+    if missing:
+        return f"the CPU lacks {' and '.join(f.upper() for f in missing)}"
+    return None
+
+
 def record():
     """What computed a run's numbers, for its config.json: the mode, the CPU, the kernels
-    torch dispatches to (its CPU capability) and its threads."""
+    torch dispatches to (its CPU capability), its threads, and whether the numbers are the
+    kept runs' bit for bit ("recorded_bits": "hold", or why they are not expected to be)."""
     import torch
+    why = why_bits_differ()
     return {"mode": mode(), "cpu": cpu_model(),
             "torch_cpu_capability": torch.backends.cpu.get_cpu_capability(),
-            "torch_threads": torch.get_num_threads()}
+            "torch_threads": torch.get_num_threads(),
+            "recorded_bits": "hold" if mode() == "portable" and why is None
+            else f"not expected: {why or 'native numerics'}"}
+
+
+def bits_note():
+    """The one line a portable command prints where the recorded bits cannot hold, or None."""
+    why = why_bits_differ()
+    if mode() != "portable" or why is None:
+        return None
+    return (f"note: {why}, so the numbers here are not expected to be the kept runs' and the "
+            "labs' bit for bit (those hold on Linux x86-64 CPUs with AVX2 and FMA); a run "
+            "still repeats its own numbers here, seed for seed")

@@ -13,7 +13,6 @@ never run code or crash a command with a traceback.
 """
 import dataclasses
 import errno
-import fcntl
 import json
 import os
 import socket
@@ -21,6 +20,12 @@ import stat
 import sys
 from contextlib import contextmanager
 from pathlib import Path
+
+try:                                  # POSIX: Linux, macOS
+    import fcntl
+except ImportError:                   # Windows: msvcrt's byte-range lock instead
+    fcntl = None
+    import msvcrt
 
 import envs
 from services import numerics
@@ -118,9 +123,13 @@ def check_unlocked(run_dir):
 def _lock(run_dir):
     # Trap: a shared folder's .lock may be a link to any file of the reader's, which
     # writing the holder's name would truncate; or a FIFO. Never followed, only a file.
+    # Where the system has no O_NOFOLLOW (Windows), the link is refused before opening.
     path = Path(run_dir) / LOCK
+    flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0)
     try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK, 0o644)
+        if not hasattr(os, "O_NOFOLLOW") and path.is_symlink():
+            raise OSError(errno.ELOOP, os.strerror(errno.ELOOP))
+        fd = os.open(path, flags | getattr(os, "O_NOFOLLOW", 0), 0o644)
     except OSError as err:
         what = "is a link" if err.errno == errno.ELOOP else f"cannot be opened ({err.strerror})"
         raise UsageError(f"{path} {what}: a run folder's lock is a plain file; remove it "
@@ -129,13 +138,27 @@ def _lock(run_dir):
         os.close(fd)
         raise UsageError(f"{path} is not a plain file: remove it if no process trains the run")
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = os.read(fd, 200).decode(errors="replace").strip() or "another process"
+        take_lock(fd)
+    except OSError:
+        try:
+            holder = os.read(fd, 200).decode(errors="replace").strip()
+        except OSError:                   # Windows: a locked byte cannot be read
+            holder = ""
         os.close(fd)
-        raise UsageError(f"{run_dir} is being trained by {holder}: one process at a time "
-                         "trains a run folder") from None
+        raise UsageError(f"{run_dir} is being trained by {holder or 'another process'}: one "
+                         "process at a time trains a run folder") from None
     return fd
+
+
+def take_lock(fd):
+    """Lock the open file fd for this process, or OSError at once if another holds it. On
+    POSIX an flock of the whole file; on Windows a lock of its first byte (msvcrt). Either
+    is released by the system when the file is closed or its process ends, a kill too."""
+    if fcntl is not None:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    else:
+        os.lseek(fd, 0, os.SEEK_SET)
+        msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
 
 
 def remove_orphans(run_dir):

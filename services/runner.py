@@ -184,7 +184,9 @@ def run_many(jobs, workers, tensorboard, resume_command):
                 proc.start()
                 running.append(proc)
             for proc in running[:]:
-                for signum in stopped[passed_on.setdefault(proc.pid, 0):]:
+                # Trap: on Windows os.kill ends a process at once, with no checkpoint; there
+                # every worker of the console gets the Ctrl-C itself, so none is passed on.
+                for signum in stopped[passed_on.setdefault(proc.pid, 0):] if os.name != "nt" else ():
                     os.kill(proc.pid, signum)
                 passed_on[proc.pid] = len(stopped)
                 if not proc.is_alive():

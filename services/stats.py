@@ -185,7 +185,11 @@ def rank_test(x, y):
 def median_distances(curves):
     """curves: (runs, validations) or (splits, runs, validations); one distance per run."""
     curves = np.asarray(curves, float)
-    return np.abs(curves - np.median(curves, axis=-2, keepdims=True)).mean(axis=-1)
+    # The median over the runs, as np.median gives it, from one sort (three times faster
+    # over the 184,756 splits of 10 runs against 10).
+    ordered, k = np.sort(curves, axis=-2), curves.shape[-2]
+    median = (ordered[..., (k - 1) // 2, :] + ordered[..., k // 2, :]) / 2
+    return np.abs(curves - median[..., None, :]).mean(axis=-1)
 
 
 def distance_difference(x, y):

@@ -12,9 +12,13 @@ from services import numerics
 
 numerics.configure()      # before numpy and torch load: LAELAPS_NUMERICS=native to compare
 
+import os
+
+import pytest
 import torch
 
 torch.set_num_threads(1)
+AS_MACHINE = "LAELAPS_TESTS_AS_MACHINE"
 
 # Seconds per file in one run of the suite on 2 cores (python -m pytest -n auto
 # --durations=0, summed per file; a 2-core AMD EPYC); every file not named here takes
@@ -30,3 +34,12 @@ LONGEST_FIRST = ("test_train.py",          # 156 s
 def pytest_collection_modifyitems(items):
     rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: a file's order stays
+    # The recorded bits hold on Linux x86-64 CPUs with AVX2 and FMA (services/numerics.py);
+    # elsewhere the tests that compare with them skip, saying why, and the rest still run.
+    # LAELAPS_TESTS_AS_MACHINE=aarch64 makes the check believe it runs on such a machine.
+    why = numerics.why_bits_differ(machine=os.environ.get(AS_MACHINE))
+    if why:
+        skip = pytest.mark.skip(reason=f"recorded bits not expected here: {why}")
+        for item in items:
+            if item.get_closest_marker("recorded_bits"):
+                item.add_marker(skip)

@@ -68,6 +68,7 @@ def test_verdicts_print_the_familys_table_and_need_a_study_folder(runs):
     assert both.returncode == 2 and "not --compare" in both.stderr
 
 
+@pytest.mark.recorded_bits
 def test_goals_counts_each_policys_goals_as_its_kept_rollouts_say(monkeypatch, capsys):
     # Three episodes of the training ramp per policy (seeds 100-102), where --goals plays
     # the plan's 20 + 10 + 10; the kept rollouts of the rerun say which ended at the goal.

@@ -96,9 +96,34 @@ OTHER_SETTINGS = {"ATEN_CPU_CAPABILITY": "default", "MKL_CBWR": "AUTO",
                   "NPY_DISABLE_CPU_FEATURES": "X86_V3", "OMP_NUM_THREADS": "2"}
 
 
+@pytest.mark.recorded_bits
 @pytest.mark.parametrize("shell", [{}, OTHER_SETTINGS], ids=["plain", "other-settings"])
 def test_a_portable_run_gives_the_recorded_bits(shell):
     done = subprocess.run([sys.executable, "-c", RUN], cwd=ROOT, text=True, capture_output=True,
                           env={**os.environ, **shell, "LAELAPS_NUMERICS": "portable"})
     assert done.returncode == 0, done.stderr[-2000:]
     assert json.loads(done.stdout.splitlines()[-1]) == RECORDED
+
+
+def test_the_recorded_bits_are_expected_on_linux_x86_64_with_avx2_and_fma_alone():
+    here = dict(system="linux", machine="x86_64", flags={"avx2", "fma", "sse2"}, libc="glibc")
+    assert numerics.why_bits_differ(**here) is None
+    assert numerics.why_bits_differ(**{**here, "machine": "arm64", "system": "darwin"}) == \
+        "the CPU is arm64, not x86-64"
+    assert numerics.why_bits_differ(**{**here, "flags": {"avx", "sse2"}}) == "the CPU lacks AVX2 and FMA"
+    assert "not glibc's" in numerics.why_bits_differ(**{**here, "system": "win32", "machine": "AMD64"})
+    assert "musl" in numerics.why_bits_differ(**{**here, "libc": "musl"})
+
+
+def test_where_the_recorded_bits_cannot_hold_their_tests_skip_and_say_why():
+    # The check made to believe it runs on an ARM CPU (tests/conftest.py): the tests that
+    # compare with recorded bits skip with the reason; the others here still run and pass.
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs",
+                           "tests/test_numerics.py::test_a_portable_run_gives_the_recorded_bits",
+                           "tests/test_numerics.py::test_portable_mode_takes_torchs_avx2_kernels_"
+                           "numpys_without_avx512_and_one_thread"],
+                          cwd=ROOT, text=True, capture_output=True,
+                          env={**os.environ, "LAELAPS_TESTS_AS_MACHINE": "aarch64"})
+    assert done.returncode == 0, done.stdout[-2000:]
+    assert "1 passed, 2 skipped" in done.stdout
+    assert "recorded bits not expected here: the CPU is aarch64, not x86-64" in done.stdout

@@ -48,6 +48,7 @@ def test_every_finished_rerun_run_is_portable_complete_and_fig5as_have_their_pol
     assert (RERUN / "rollouts" / f"{name}.txt").read_text().count("mean return") == 3
 
 
+@pytest.mark.recorded_bits
 @pytest.mark.parametrize("policy", sorted((RERUN / "policies").glob("*.pt")), ids=lambda p: p.stem)
 def test_every_rerun_policy_loads_and_gives_its_kept_first_episode(policy):
     # The first line of its kept rollouts (episode 0, seed 100, the training ramp), again.

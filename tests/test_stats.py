@@ -160,6 +160,11 @@ def test_each_runs_distance_from_its_groups_median_curve_by_hand():
     assert list(stats.median_distances([[0.0], [1.0], [5.0]])) == [1.0, 0.0, 4.0]
     # Averaged over the validations: runs that cross count at every validation.
     assert list(stats.median_distances([[0, 2], [2, 0]])) == [1.0, 1.0]
+    # Its median, from one sort, is np.median's to the bit, of an odd and an even count.
+    rng = np.random.default_rng(11)
+    for runs in (rng.normal(size=(7, 5)), rng.normal(size=(3, 10, 5))):
+        assert np.array_equal(stats.median_distances(runs), np.abs(
+            runs - np.median(runs, axis=-2, keepdims=True)).mean(axis=-1))
 
 
 def test_the_distance_test_recomputes_the_medians_in_every_split():

@@ -17,6 +17,7 @@ from services import numerics
 from algos import ddpg, ppo, sac
 from algos.run_files import INTERRUPT_AT_STEP, KILL_AT_SAVE, MiB, read_progress_csv
 from algos.training_run import WALL_CLOCK
+from tests import forked
 from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
 
@@ -43,8 +44,16 @@ def test_a_short_run_writes_every_file(uninterrupted, algo):
     assert settings["config"]["total_steps"] == 50 and settings["config"]["eval_every"] == 10
     assert set(settings["versions"]) == {"torch", "pybullet", "gymnasium", "numpy"}
     # What computed it: the numerics mode (the suite's), the CPU, torch's kernels and threads.
-    assert set(settings["numerics"]) == {"mode", "cpu", "torch_cpu_capability", "torch_threads"}
+    assert set(settings["numerics"]) == {"mode", "cpu", "torch_cpu_capability", "torch_threads",
+                                         "recorded_bits"}
     assert settings["numerics"]["mode"] == numerics.mode()
+    # Whether its numbers are the kept runs' bit for bit: on Linux x86-64 with AVX2 and FMA
+    # in portable numerics they are ("hold"); elsewhere the record and one line say why not.
+    why = numerics.why_bits_differ() if numerics.mode() == "portable" else None
+    expected = ("hold" if why is None else f"not expected: {why}") if numerics.mode() == "portable" \
+        else "not expected: native numerics"
+    assert settings["numerics"]["recorded_bits"] == expected
+    assert ("note:" in result.stderr) == (why is not None)
     assert settings["git_commit"]
     lines = (out / "progress.csv").read_text().splitlines()
     assert lines[0].startswith("step,eval_return") and len(lines) == 6      # header + 5 rows
@@ -525,3 +534,53 @@ def test_the_resume_command_printed_for_a_native_run_carries_native(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert err.strip().splitlines()[-1] == f"resume with: python train.py --resume {out} --native"
+
+
+# --- Where the system has no fcntl and no O_NOFOLLOW, as on Windows ----------------------------
+def as_windows(*args, env=None):
+    """A command in a real interpreter with fcntl, O_NOFOLLOW, O_NONBLOCK and fchmod hidden
+    and msvcrt's lock in their place (tests/as_windows.py)."""
+    return subprocess.run([sys.executable, "-m", "tests.as_windows", *map(str, args)], cwd=ROOT,
+                          capture_output=True, text=True, env=env, timeout=forked.HUNG_AFTER_S)
+
+
+def test_without_fcntl_a_run_trains_stops_resumes_exactly_and_evaluates(tmp_path, uninterrupted):
+    assert as_windows("-c", "import train, evaluate, figures").returncode == 0
+    run = tmp_path / "run"
+    stopped = as_windows("train.py", *VARIANTS["ddpg"], *EVERY_10, "--steps", 50, "--out", run,
+                         env={**os.environ, INTERRUPT_AT_STEP: "25"})
+    assert stopped.returncode == 130, stopped.stderr
+    resumed = as_windows("train.py", "--resume", run)
+    assert resumed.returncode == 0, resumed.stderr
+    assert "continues exactly" in resumed.stderr
+    np.testing.assert_equal(rows(run), rows(uninterrupted["ddpg"][0]))
+    played = as_windows("evaluate.py", run, "--episodes", 1)
+    assert played.returncode == 0 and "mean return" in played.stdout, played.stderr
+    summed = as_windows("figures.py", run, "--summary")
+    assert summed.returncode == 0 and "ddpg: reached 3.0 in" in summed.stdout, summed.stderr
+
+
+def test_without_fcntl_msvcrts_lock_keeps_a_second_process_out(tmp_path, monkeypatch):
+    from services import run_folder
+    from tests import as_windows as windows
+    monkeypatch.setattr(run_folder, "fcntl", None)
+    monkeypatch.setattr(run_folder, "msvcrt", windows, raising=False)
+    check = f"from services import run_folder; run_folder.check_unlocked({str(tmp_path)!r})"
+    with run_folder.locked(tmp_path):
+        held = as_windows("-c", check)
+        assert held.returncode != 0 and "is being trained by process" in held.stderr
+    assert as_windows("-c", check).returncode == 0          # given back when the file closed
+
+
+def test_without_o_nofollow_a_lock_that_is_a_link_is_refused_before_it_is_opened(tmp_path,
+                                                                                  monkeypatch):
+    from services import run_folder
+    from services.cli import UsageError
+    monkeypatch.delattr(os, "O_NOFOLLOW")
+    mine = tmp_path / "mine.txt"
+    mine.write_text("a file of the reader's")
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / ".lock").symlink_to(mine)
+    with pytest.raises(UsageError, match="is a link"):
+        run_folder.check_unlocked(tmp_path / "run")
+    assert mine.read_text() == "a file of the reader's"
