@@ -21,6 +21,9 @@ BEFORE_19K, FROM_19K = (5000, 18_500), (19_000, 20_000)
 DELTA = 0.1
 VARYING = "Laelaps-VaryingRamp-v0"
 DEFAULT = {"fig4a": ("sac", "150"), "fig4b": ("ddpg", "adam")}   # the setting Fig. 5a shares
+# The seeds per group at which the plan reads each verdict: Fig. 5a's 10 (its addendum of
+# 2026-12-22), Fig. 4's 5; before that a verdict is printed as "so far".
+PLANNED = {"fig5a": 10, "fig4": 5}
 
 
 class Primary(NamedTuple):
@@ -33,6 +36,7 @@ class Primary(NamedTuple):
     comparisons: list               # [(text, goes the claim's way, p)]
     p: float
     claims_way: bool
+    final: bool                     # every group has the seeds the plan reads it at
 
 
 # --- A study folder's groups ------------------------------------------------------------------
@@ -108,10 +112,14 @@ def per_run(groups, value):
     return {name: [value(run) for run in runs] for name, runs in groups.items()}
 
 
+def planned(groups, experiment):
+    return all(len(runs) >= PLANNED[experiment] for runs in groups.values())
+
+
 def fig5a_claims(study, form):
     groups = fig5a_runs(study, form)
     rows = {name: [run_folder.read_progress(run) for run in runs] for name, runs in groups.items()}
-    n = sizes(groups)
+    n, final = sizes(groups), planned(groups, "fig5a")
     first = {k: [stats.run_statistics(r, FIG5A, 0, TOP)["first"] for r in v] for k, v in rows.items()}
     share = {k: [stats.run_statistics(r, FIG5A, 0, TOP)["share"] for r in v] for k, v in rows.items()}
     early = {k: [stats.window_mean(r, *BEFORE_19K) for r in v] for k, v in rows.items()}
@@ -121,21 +129,21 @@ def fig5a_claims(study, form):
     earlier, above = (lambda d: d < 0), (lambda d: d > 0)
     return [
         ("SAC is the most sample-efficient (at the top after 8K steps)",
-         "first step at 3.0 (never: censored, last)", "exact Mann-Whitney, SAC earlier", n,
+         "first step at 3.0 (never: censored, last)", "exact Mann-Whitney, SAC earlier", (n, final),
          against_each(first, "sac", ("ddpg", "ppo"), stats.rank_test, earlier, "mean rank")),
-        ("SAC is the most stable", "share of validations at 3.0", "exact means, SAC above", n,
+        ("SAC is the most stable", "share of validations at 3.0", "exact means, SAC above", (n, final),
          against_each(share, "sac", ("ddpg", "ppo"), stats.means_test, above)),
         ("PPO reaches DDPG's level only after about 19K steps",
          "mean return, steps 5000-18,500; 19,000-20,000",
-         f"exact means: PPO below DDPG; then not below by more than δ = {DELTA}", n,
+         f"exact means: PPO below DDPG; then not below by more than δ = {DELTA}", (n, final),
          against_each(early, "ddpg", ("ppo",), stats.means_test, above)
          + against_each({"ppo + δ": [v + DELTA for v in late["ppo"]], "ddpg": late["ddpg"]},
                         "ppo + δ", ("ddpg",), stats.means_test, above)),
         ("DDPG suffers the most from reproducibility",
          "distance from the group's median curve", "exact means (medians per split), DDPG above",
-         n, against_each(distance, "ddpg", ("sac", "ppo"), stats.distance_test, above)),
+         (n, final), against_each(distance, "ddpg", ("sac", "ppo"), stats.distance_test, above)),
         ("only SAC reaches the top of the varying ramp (Fig. 5b)", "goal rate, varying ramp",
-         "exact means, SAC above", n,
+         "exact means, SAC above", (n, final),
          against_each(varying, "sac", ("ddpg", "ppo"), stats.means_test, above)),
     ]
 
@@ -145,7 +153,7 @@ def fig4_claims(study, form):
     mean = {}
     for name in ("fig4a", "fig4b"):
         groups = fig4_runs(study, name, form)
-        mean[name] = (sizes(groups), {
+        mean[name] = ((sizes(groups), planned(groups, "fig4")), {
             setting: [stats.run_statistics(run_folder.read_progress(run), budget, start, TOP)["mean"]
                       for run in runs] for setting, runs in groups.items()})
     (n_a, alpha), (n_b, optimizer) = mean["fig4a"], mean["fig4b"]
@@ -166,11 +174,11 @@ def family(study):
     """The 14 primary tests of a study folder, claim by claim, each claim in both forms."""
     tests = {}
     for form, suffix in FORMS.items():
-        for claim, statistic, test, n, comparisons in (fig5a_claims(study, suffix)
-                                                       + fig4_claims(study, suffix)):
+        for claim, statistic, test, (n, final), comparisons in (fig5a_claims(study, suffix)
+                                                                + fig4_claims(study, suffix)):
             p, way = stats.intersection_union([(w, p) for _, w, p in comparisons])
             tests.setdefault(claim, []).append(
-                Primary(claim, form, statistic, test, n, comparisons, p, way))
+                Primary(claim, form, statistic, test, n, comparisons, p, way, final))
     return [test for claim in tests.values() for test in claim]
 
 
@@ -179,7 +187,8 @@ def verdicts(study):
     tests = family(study)
     holm = stats.holm([t.p for t in tests])
     bh = stats.benjamini_hochberg([t.p for t in tests])
-    return [(t, h, b, stats.ruling(h, t.claims_way, t.n.removesuffix(" per group")))
+    return [(t, h, b, ("" if t.final else "so far: ")
+             + stats.ruling(h, t.claims_way, t.n.removesuffix(" per group")))
             for t, h, b in zip(tests, holm, bh)]
 
 
