@@ -33,8 +33,23 @@ import sys
 
 VARIABLE = "LAELAPS_NUMERICS"        # portable (the default) or native
 MODES = ("portable", "native")
+
+
+def numpy_avx512():
+    """numpy's names for its AVX-512 loops, read from its version without importing it: from
+    numpy 2.3 on they are grouped as X86_V4; numpy 2.2, Python 3.10's last, names each."""
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        major, minor = (int(part) for part in version("numpy").split(".")[:2])
+    except (PackageNotFoundError, ValueError):
+        major, minor = 2, 3
+    if (major, minor) >= (2, 3):
+        return "X86_V4 AVX512_ICL AVX512_SPR"
+    return "AVX512F AVX512CD AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL"
+
+
 KERNELS = {"ATEN_CPU_CAPABILITY": "avx2", "MKL_CBWR": "COMPATIBLE",
-           "NPY_DISABLE_CPU_FEATURES": "X86_V4 AVX512_ICL AVX512_SPR"}
+           "NPY_DISABLE_CPU_FEATURES": numpy_avx512()}
 THREADS = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", "MKL_DYNAMIC": "FALSE"}
 PORTABLE = {**KERNELS, **THREADS}
 TOO_LATE = ("--native takes effect only as the command starts, before torch loads; this "

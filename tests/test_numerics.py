@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 PROBE = ("import json, sys; from services import numerics; "
          "numerics.configure(native='--native' in sys.argv); "
          "import numpy, torch; from numpy._core._multiarray_umath import __cpu_features__ as f; "
-         "print(json.dumps({**numerics.record(), 'numpy_avx512': f['X86_V4'], "
+         "print(json.dumps({**numerics.record(), 'numpy_avx512': f.get('X86_V4', f['AVX512_SKX']), "
          "'mkl_cbwr': __import__('os').environ.get('MKL_CBWR')}))")
 
 
