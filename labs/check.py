@@ -58,7 +58,10 @@ def main(argv=None):
     lessons.print()
     what = f"lab {args.lab}'s {'Build it' if args.build else 'Break it'} checks"
     if code == pytest.ExitCode.NO_TESTS_COLLECTED:
-        sys.exit(f"{what}: there are none (the lab page says which exercises it has)")
+        # Nothing to check is not a failure: exit 0, and say so plainly.
+        print(f"{what}: this lab has none, so there is nothing to check (the lab page "
+              "says which exercises it has).")
+        return 0
     if code == pytest.ExitCode.TESTS_FAILED:
         print(f"\n{what}: some fail. Each message above says what went wrong.")
     elif code == pytest.ExitCode.OK:

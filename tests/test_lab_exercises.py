@@ -91,3 +91,11 @@ def test_each_build_check_fails_on_the_skeleton_and_passes_on_the_answer(tmp_pat
         apply(tree, *diff)
     answer = check(tree, str(lab), "--build")
     assert answer.returncode == 0, answer.stdout[-3000:] + answer.stderr[-3000:]
+
+
+def test_a_labs_check_with_nothing_to_check_says_so_and_exits_0():
+    # Lab 1 has no Build it exercise: --build has nothing to run, which is no failure.
+    done = subprocess.run([sys.executable, "-m", "labs.check", "1", "--build"], cwd=ROOT,
+                          capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert "lab 1's Build it checks: this lab has none" in done.stdout
