@@ -120,8 +120,9 @@ def fig5a_claims(study, form):
     groups = fig5a_runs(study, form)
     rows = {name: [run_folder.read_progress(run) for run in runs] for name, runs in groups.items()}
     n, final = sizes(groups), planned(groups, "fig5a")
-    first = {k: [stats.run_statistics(r, FIG5A, 0, TOP)["first"] for r in v] for k, v in rows.items()}
-    share = {k: [stats.run_statistics(r, FIG5A, 0, TOP)["share"] for r in v] for k, v in rows.items()}
+    summed = {k: [stats.run_statistics(r, FIG5A, 0, TOP) for r in v] for k, v in rows.items()}
+    first = {k: [s["first"] for s in v] for k, v in summed.items()}
+    share = {k: [s["share"] for s in v] for k, v in summed.items()}
     early = {k: [stats.window_mean(r, *BEFORE_19K) for r in v] for k, v in rows.items()}
     late = {k: [stats.window_mean(r, *FROM_19K) for r in v] for k, v in rows.items()}
     distance = {k: curves(v, FIG5A) for k, v in groups.items()}

@@ -139,7 +139,7 @@ def _lock(run_dir):
         raise UsageError(f"{path} is not a plain file: remove it if no process trains the run")
     try:
         take_lock(fd)
-    except OSError:
+    except BlockingIOError:
         try:
             holder = os.read(fd, 200).decode(errors="replace").strip()
         except OSError:                   # Windows: a locked byte cannot be read
@@ -151,14 +151,18 @@ def _lock(run_dir):
 
 
 def take_lock(fd):
-    """Lock the open file fd for this process, or OSError at once if another holds it. On
-    POSIX an flock of the whole file; on Windows a lock of its first byte (msvcrt). Either
-    is released by the system when the file is closed or its process ends, a kill too."""
+    """Lock the open file fd for this process, or BlockingIOError at once if another holds
+    it. On POSIX an flock of the whole file; on Windows a lock of its first byte (msvcrt,
+    whose refusal is a plain OSError). Either is released by the system when the file is
+    closed or its process ends, a kill too."""
     if fcntl is not None:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    else:
-        os.lseek(fd, 0, os.SEEK_SET)
+        return
+    os.lseek(fd, 0, os.SEEK_SET)
+    try:
         msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)
+    except OSError as err:
+        raise BlockingIOError(err.errno, err.strerror) from None
 
 
 def remove_orphans(run_dir):

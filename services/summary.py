@@ -150,11 +150,12 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
             for name, dirs in members.items() for k, (run_dir, s) in enumerate(zip(dirs, per_run[name]))}
 
 
-def comparison(x, y, test=stats.means_test):
-    """P(X > Y) [Newcombe's 95 % interval], and the exact test's two-sided p."""
+def comparison(x, y, test=stats.means_test, data=None):
+    """P(X > Y) [Newcombe's 95 % interval], and the exact test's two-sided p: of x and y, or
+    of data (the distance test takes the runs' curves, not their distances)."""
     low, high = stats.newcombe_interval(x, y)
     return (f"{stats.probability_of_improvement(x, y):.2f} [{low:.2f}, {high:.2f}], "
-            f"p = {test(x, y).p:.3g}")
+            f"p = {test(*(data or (x, y))).p:.3g}")
 
 
 def group_line(name, x, width):
@@ -211,9 +212,8 @@ def distance_of_groups(groups, budget, width):
         print(group_line(name, d, width))
     for a, b in itertools.combinations(curves, 2):
         if len(curves[a][0]) == len(curves[b][0]):     # else validated at other steps
-            low, high = stats.newcombe_interval(distances[a], distances[b])
-            print(f"  P({a} > {b}) = {stats.probability_of_improvement(distances[a], distances[b]):.2f} "
-                  f"[{low:.2f}, {high:.2f}], p = {stats.distance_test(curves[a], curves[b]).p:.3g}")
+            print(f"  P({a} > {b}) = " + comparison(distances[a], distances[b], stats.distance_test,
+                                                    (curves[a], curves[b])))
     return distances
 
 

@@ -20,10 +20,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from services import run_folder
+from services import claims, run_folder
 from services.policies import GOAL_EPISODES
 from services.summary import compare, compare_goals, group_by_algo, write_per_seed
-from services import claims
 from tests import test_results as kept
 
 
@@ -76,10 +75,9 @@ def land(run):
     kept_run = kept.RERUN / experiment / run.name
     if not experiment.startswith("fig5a") or kept_run.exists():
         sys.exit(f"{run}: not a Fig. 5a run, or {kept_run} is kept already")
-    name = claims.policy_name(run)
-    policy = (kept.RERUN / "policies" / f"{name}.pt").relative_to(kept.REPORT.parents[1])
+    name, root = claims.policy_name(run), kept.REPORT.parents[1]
+    policy = (kept.RERUN / "policies" / f"{name}.pt").relative_to(root)
     evaluate = [sys.executable, "evaluate.py"]
-    root = kept.REPORT.parents[1]
     subprocess.run([*evaluate, str(run), "--export-policy", str(policy)], cwd=root, check=True)
     text = "".join(subprocess.run([*evaluate, str(policy), *extra], cwd=root, check=True,
                                   capture_output=True, text=True).stdout

@@ -106,11 +106,10 @@ def kept_goals(runs):
     for label, members in group_by_algo(runs).items():
         counts[label] = {env_id: [] for env_id in GOAL_EPISODES}
         for run in members:
-            text = (RERUN / "rollouts" / f"{run.name.replace('-Laelaps-Ramp10-v0', '')}.txt").read_text()
-            for env_id, n, k in re.findall(r"^(Laelaps-\S+): (\d+) episode\(s\)\n.*?reached the goal "
-                                           r"(\d+)/", text, re.S | re.M):
-                assert int(n) == GOAL_EPISODES[env_id], run.name
-                counts[label][env_id].append(int(k))
+            text = (RERUN / "rollouts" / f"{claims.policy_name(run)}.txt").read_text()
+            for env_id, (n, k) in claims.rollout_goals(text).items():
+                assert n == GOAL_EPISODES[env_id], run.name
+                counts[label][env_id].append(k)
     return counts
 
 
@@ -164,13 +163,10 @@ def per_seed(statistic, runs, budget, start):
         env_id = statistic.split()[1]
         (counts,) = kept_goals(runs).values()
         return [k / GOAL_EPISODES[env_id] for k in counts[env_id]]
-    rows = [run_folder.read_progress(run) for run in runs]
     if statistic == "distance":
-        if len(rows) < 2:
-            return []
-        return list(stats.median_distances([[r["eval_return"] for r in run if r["step"] <= budget]
-                                            for run in rows]))
-    return [stats.run_statistics(run, budget, start)[statistic] for run in rows]
+        return list(stats.median_distances(claims.curves(runs, budget))) if len(runs) > 1 else []
+    return [stats.run_statistics(run_folder.read_progress(run), budget, start)[statistic]
+            for run in runs]
 
 
 def hashable(x):
@@ -239,19 +235,12 @@ def secondary_table():
                 if statistic == "first":          # earlier is better, never last
                     cells.append(comparison([-v for v in x], [-v for v in y], stats.rank_test))
                 elif statistic == "distance":     # the medians recomputed in every split
-                    low, high = stats.newcombe_interval(x, y)
-                    p = stats.distance_test(*(per_seed_curves(groups[name], budget) for name in (a, b))).p
-                    cells.append(f"{stats.probability_of_improvement(x, y):.2f} [{low:.2f}, {high:.2f}], "
-                                 f"p = {p:.3g}")
+                    cells.append(comparison(x, y, stats.distance_test,
+                                            tuple(claims.curves(groups[name], budget) for name in (a, b))))
                 else:
                     cells.append(comparison(x, y))
             lines.append(f"| {form} | {a}, {b} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
-
-
-def per_seed_curves(runs, budget):
-    return [[r["eval_return"] for r in run_folder.read_progress(run) if r["step"] <= budget]
-            for run in runs]
 
 
 def test_the_secondary_table_is_what_the_kept_runs_give():
