@@ -192,8 +192,8 @@ def save_checkpoint(path, state: dict):
         os.kill(os.getpid(), signal.SIGKILL)
     def write(f):
         if os.environ.get(INTERRUPT_AT_SAVE) == str(_saves):
-            os.kill(os.getpid(), signal.SIGINT)
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)      # as Ctrl-C does, on every system
+            signal.raise_signal(signal.SIGINT)
         torch.save(state, f)
 
     try:

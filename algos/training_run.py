@@ -282,7 +282,7 @@ class TrainingRun:
         """Env step `step` is done: call progress (with the row, if this step validated),
         and on a first Ctrl-C or SIGTERM save a checkpoint and stop (KeyboardInterrupt)."""
         if os.environ.get(INTERRUPT_AT_STEP) == str(step):
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)      # as Ctrl-C does, on every system
         self.step, row, self.row = step, self.row, None
         stop = self.signals
         if self.progress is not None:

@@ -43,3 +43,14 @@ def pytest_collection_modifyitems(items):
         for item in items:
             if item.get_closest_marker("recorded_bits"):
                 item.add_marker(skip)
+    # Killing a process or signalling another one as POSIX does, a file-size limit, fcntl's
+    # locks: on Windows os.kill ends a process at once whatever the signal, and SIGKILL,
+    # SIGXFSZ, setrlimit and fcntl do not exist.
+    from tests.forked import AS_SYSTEM, POSIX     # already imported by the files collected
+    if not POSIX:
+        skip = pytest.mark.skip(reason=f"needs POSIX, which this system is not (os.name "
+                                       f"{os.name!r}, {AS_SYSTEM}="
+                                       f"{os.environ.get(AS_SYSTEM, '')!r})")
+        for item in items:
+            if item.get_closest_marker("posix"):
+                item.add_marker(skip)

@@ -9,7 +9,8 @@ per pytest worker, and each command is a fork of it running the script's main(ar
 SIGTERM, the KILL_AT_SAVE SIGKILL), exit status, working folder, environment, stdout and
 stderr. What it leaves out is the interpreter's start-up, and so anything that acts only
 there: the environment a command gets must not change PYTHON* variables (PYTHONPATH
-would change what can be imported); tests of that run real interpreters.
+would change what can be imported); tests of that run real interpreters. Where the system
+cannot fork (Windows), Interpreted runs each command in a new interpreter instead.
 """
 import multiprocessing
 import os
@@ -33,8 +34,15 @@ ROOT = Path(__file__).resolve().parents[1]
 # 360 s to the end (its kill-and-retry test).
 HUNG_AFTER_S = 600
 SCRIPTS = {"train.py": train, "evaluate.py": evaluate, "figures.py": figures}
-_SERVER = multiprocessing.get_context("forkserver")
-_SERVER.set_forkserver_preload([__name__])     # the server imports this module, so all the above
+# Where the system has no fork server (Windows), each command runs in an interpreter of its
+# own instead (Interpreted): slower, the same results. LAELAPS_TESTS_AS_SYSTEM=windows takes
+# that path here too, and skips what needs POSIX signals (tests/conftest.py).
+AS_SYSTEM = "LAELAPS_TESTS_AS_SYSTEM"
+POSIX = os.name == "posix" and os.environ.get(AS_SYSTEM, "").lower() != "windows"
+FORKS = POSIX and "forkserver" in multiprocessing.get_all_start_methods()
+if FORKS:
+    _SERVER = multiprocessing.get_context("forkserver")
+    _SERVER.set_forkserver_preload([__name__])   # the server imports this module, so all the above
 # What acts only as an interpreter starts or as a library loads: PYTHON* variables, and the
 # numerics settings (services/numerics.py), which the fork server's torch and numpy were loaded with.
 _AT_START = tuple(["PYTHON", numerics.VARIABLE, *numerics.PORTABLE])
@@ -99,8 +107,50 @@ class Forked:
         return tuple(texts)
 
 
+class Interpreted:
+    """Forked's stand-in where there is no fork server: the command in a new interpreter."""
+
+    def __init__(self, script, *args, cwd=ROOT, env=None):
+        if script not in SCRIPTS:
+            raise ValueError(f"forked runs {sorted(SCRIPTS)}, not {script!r}")
+        self._files = [tempfile.TemporaryFile("w+") for _ in ("out", "err")]  # never a full pipe
+        self._process = subprocess.Popen([sys.executable, str(ROOT / script), *map(str, args)],
+                                         cwd=cwd, env=env, stdout=self._files[0],
+                                         stderr=self._files[1], text=True)
+        self.pid = self._process.pid
+
+    @property
+    def returncode(self):
+        return self._process.returncode
+
+    def poll(self):
+        return self._process.poll()
+
+    def send_signal(self, signum):
+        self._process.send_signal(signum)
+
+    def communicate(self, timeout=None):
+        """As Forked.communicate."""
+        try:
+            self._process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self._process.kill()
+            self._process.wait()
+            raise
+        texts = []
+        for file in self._files:
+            file.seek(0)
+            texts.append(file.read())
+            file.close()
+        return tuple(texts)
+
+
+Command = Forked if FORKS else Interpreted
+
+
 def run(script, *args, cwd=ROOT, env=None, timeout=HUNG_AFTER_S):
-    """subprocess.run([sys.executable, script, *args], capture_output=True, text=True), forked."""
-    command = Forked(script, *args, cwd=cwd, env=env)
+    """subprocess.run([sys.executable, script, *args], capture_output=True, text=True), forked
+    (or, where the system cannot fork, in a new interpreter)."""
+    command = Command(script, *args, cwd=cwd, env=env)
     out, err = command.communicate(timeout)
     return subprocess.CompletedProcess([script, *map(str, args)], command.returncode, out, err)

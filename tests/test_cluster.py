@@ -61,6 +61,7 @@ def test_ray_tasks_give_the_same_run_folders_as_local_workers(ray_and_local):
         assert not list((with_ray / name).glob("*.tmp"))
 
 
+@pytest.mark.posix
 def test_a_task_killed_mid_run_is_retried_from_its_last_checkpoint(ray_and_local, tmp_path):
     # Each first attempt is SIGKILLed just before its third save (step 30): the checkpoints
     # of steps 10 and 20 came back. The retry resumes from step 20, replaying the episode
@@ -76,6 +77,7 @@ def test_a_task_killed_mid_run_is_retried_from_its_last_checkpoint(ray_and_local
         assert torch.load(tmp_path / name / CHECKPOINT, weights_only=True)["step"] == 40
 
 
+@pytest.mark.posix
 def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tmp_path):
     driver = start_training("--algo", "sac", *LONG_PENDULUM, "--seeds", 0, 1, "--ray",
                             "--out", tmp_path)

@@ -151,10 +151,10 @@ def test_a_batch_larger_than_its_source_raises(config, kwargs):
 
 def test_first_ctrl_c_is_deferred_and_the_second_interrupts():
     with DeferredInterrupt() as stop:
-        os.kill(os.getpid(), signal.SIGINT)
+        signal.raise_signal(signal.SIGINT)
         assert stop.requested
         with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)
 
 
 @pytest.mark.lab7

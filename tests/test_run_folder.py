@@ -11,7 +11,6 @@ second process, a signal, a full disk or a diverging training.
 import errno
 import json
 import os
-import resource
 import shutil
 import signal
 import subprocess
@@ -92,7 +91,7 @@ def train(*args, env=None):
 
 
 def start_training(*args):
-    return forked.Forked("train.py", *args)
+    return forked.Command("train.py", *args)
 
 
 def wait_for(path, proc, timeout=forked.HUNG_AFTER_S):
@@ -107,6 +106,7 @@ def steps_logged(run):
     return [int(row["step"]) for row in read_progress_csv(run / PROGRESS)[1]]
 
 
+@pytest.mark.posix
 def test_a_kill_in_the_first_save_leaves_a_run_that_resumes_from_step_0(tmp_path):
     run = tmp_path / "run"
     killed = train(*TINY_SAC, "--steps", 20, "--out", run, env={**os.environ, KILL_AT_SAVE: "1"})
@@ -136,6 +136,7 @@ def test_a_half_written_last_row_is_cut_and_a_broken_row_refused(tmp_path):
     assert "Traceback" not in refused.stderr
 
 
+@pytest.mark.posix
 def test_a_second_process_is_refused_and_sigterm_saves_like_ctrl_c(tmp_path):
     run = tmp_path / "run"
     first = start_training("--algo", "sac", *LONG_PENDULUM, "--out", run)
@@ -156,6 +157,7 @@ def test_a_second_process_is_refused_and_sigterm_saves_like_ctrl_c(tmp_path):
     assert steps_logged(run) == sorted(set(steps_logged(run)))
 
 
+@pytest.mark.posix
 def test_ctrl_c_to_the_parent_alone_stops_every_worker_with_a_checkpoint(tmp_path):
     parent = start_training("--algo", "sac", *LONG_PENDULUM, "--seeds", 0, 1, "--workers", 2,
                             "--out", tmp_path)
@@ -171,10 +173,12 @@ def test_ctrl_c_to_the_parent_alone_stops_every_worker_with_a_checkpoint(tmp_pat
         assert torch.load(run / CHECKPOINT, weights_only=True)["step"] > 0
 
 
+@pytest.mark.posix
 def test_a_full_disk_stops_with_one_line_and_keeps_no_half_checkpoint(tmp_path):
     # RLIMIT_FSIZE makes every write beyond 200 kB fail as a full disk would (with
     # SIGXFSZ ignored, the write returns an error instead of killing the process).
     def small_disk():
+        import resource                           # POSIX's, as SIGXFSZ
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (200_000, 200_000))
 
@@ -305,6 +309,7 @@ def test_every_file_of_a_run_folder_follows_the_umask_the_checkpoint_too(finishe
     assert set(modes.values()) == {0o666 & ~umask()}, modes
 
 
+@pytest.mark.posix
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_to_evaluate_ends_it_with_one_line(signum):
     proc = subprocess.Popen([sys.executable, "evaluate.py", "--policy", "neutral", "--episodes",

@@ -3,7 +3,6 @@ import importlib.util
 import json
 import os
 import re
-import resource
 import signal
 import subprocess
 import sys
@@ -65,6 +64,7 @@ def test_a_short_run_writes_every_file(uninterrupted, algo):
     assert (out / "learning_curve.png").stat().st_size > 1000
 
 
+@pytest.mark.posix
 def test_ctrl_c_saves_and_resume_continues_appending(tmp_path):
     out = tmp_path / "run"
     proc = start_training("--algo", "ddpg", "--env", "Pendulum-v1", "--steps", 100000, "--out", out,
@@ -122,6 +122,7 @@ def replayed(stderr):
     return int(match.group(1)) if match else None
 
 
+@pytest.mark.posix
 @pytest.mark.parametrize("variant", VARIANTS)
 def test_ctrl_c_and_a_kill_then_resume_give_the_run_that_never_stopped(tmp_path, variant,
                                                                        uninterrupted):
@@ -144,10 +145,12 @@ def test_ctrl_c_and_a_kill_then_resume_give_the_run_that_never_stopped(tmp_path,
     np.testing.assert_equal(rows(run), rows(uninterrupted[variant][0]))   # nan == nan too
 
 
+@pytest.mark.posix
 def test_a_full_disk_then_resume_gives_the_run_that_never_stopped(tmp_path, uninterrupted):
     # RLIMIT_FSIZE of 1 MB: the resumed process can write its row of step 30 but not the
     # checkpoint (about 9 MB), as on a full disk; freed, the next resume goes on from step 20.
     def small_disk():
+        import resource                           # POSIX's, as SIGXFSZ
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
         resource.setrlimit(resource.RLIMIT_FSIZE, (MiB, MiB))
 
@@ -522,6 +525,7 @@ def test_more_threads_per_ray_run_are_refused_in_portable_numerics(tmp_path, cap
     assert code == 2 and "portable numerics compute on one thread" in err
 
 
+@pytest.mark.posix
 def test_the_resume_command_printed_for_a_native_run_carries_native(tmp_path):
     out = tmp_path / "run"
     proc = subprocess.Popen([sys.executable, "train.py", "--native", "--algo", "ddpg", "--env",
@@ -544,6 +548,7 @@ def as_windows(*args, env=None):
                           capture_output=True, text=True, env=env, timeout=forked.HUNG_AFTER_S)
 
 
+@pytest.mark.posix          # Windows' code path, taken on POSIX (tests/as_windows.py)
 def test_without_fcntl_a_run_trains_stops_resumes_exactly_and_evaluates(tmp_path, uninterrupted):
     assert as_windows("-c", "import train, evaluate, figures").returncode == 0
     run = tmp_path / "run"
@@ -560,6 +565,7 @@ def test_without_fcntl_a_run_trains_stops_resumes_exactly_and_evaluates(tmp_path
     assert summed.returncode == 0 and "ddpg: reached 3.0 in" in summed.stdout, summed.stderr
 
 
+@pytest.mark.posix          # Windows' code path, taken on POSIX (tests/as_windows.py)
 def test_without_fcntl_msvcrts_lock_keeps_a_second_process_out(tmp_path, monkeypatch):
     from services import run_folder
     from tests import as_windows as windows
@@ -572,6 +578,7 @@ def test_without_fcntl_msvcrts_lock_keeps_a_second_process_out(tmp_path, monkeyp
     assert as_windows("-c", check).returncode == 0          # given back when the file closed
 
 
+@pytest.mark.posix          # Windows' code path, taken on POSIX (tests/as_windows.py)
 def test_without_o_nofollow_a_lock_that_is_a_link_is_refused_before_it_is_opened(tmp_path,
                                                                                   monkeypatch):
     from services import run_folder
@@ -584,3 +591,19 @@ def test_without_o_nofollow_a_lock_that_is_a_link_is_refused_before_it_is_opened
     with pytest.raises(UsageError, match="is a link"):
         run_folder.check_unlocked(tmp_path / "run")
     assert mine.read_text() == "a file of the reader's"
+
+
+def test_where_posix_is_missing_its_tests_skip_and_say_why_and_commands_run_unforked():
+    # Made to believe it runs on Windows (tests/forked.py): a test that kills a process
+    # skips with the reason, and one that runs evaluate.py runs it in a new interpreter
+    # (forked.Interpreted).
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0",
+                           "tests/test_run_folder.py::test_a_kill_in_the_first_save_leaves_a_"
+                           "run_that_resumes_from_step_0",
+                           "tests/test_evaluate.py::test_neutral_policy_baseline_reaches_the_goal_on_"
+                           "flat_ground"],
+                          cwd=ROOT, text=True, capture_output=True, timeout=forked.HUNG_AFTER_S,
+                          env={**os.environ, forked.AS_SYSTEM: "windows"})
+    assert done.returncode == 0, done.stdout[-2000:]
+    assert "1 passed, 1 skipped" in done.stdout
+    assert "needs POSIX, which this system is not" in done.stdout
