@@ -172,6 +172,11 @@ class DDPG:
         self.q_opt = make_optimizer(cfg.optimizer, self.q.parameters(), cfg.lr_q,
                                     weight_decay=cfg.weight_decay, final_lr=cfg.final_lr)
 
+    PARTS = ("pi", "q", "pi_targ", "q_targ", "pi_opt", "q_opt")  # in a checkpoint
+    # The parts' names in checkpoints and policy files written before they were renamed.
+    RENAMED = {"actor": "pi", "critic": "q", "actor_targ": "pi_targ", "critic_targ": "q_targ"}
+    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
+
     def update(self, batch):
         cfg = self.cfg
         self.q_opt.zero_grad()
@@ -214,11 +219,6 @@ class DDPG:
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: μ(s)."""
         return self.act(o)
-
-    PARTS = ("pi", "q", "pi_targ", "q_targ", "pi_opt", "q_opt")  # in a checkpoint
-    # The parts' names in checkpoints and policy files written before they were renamed.
-    RENAMED = {"actor": "pi", "critic": "q", "actor_targ": "pi_targ", "critic_targ": "q_targ"}
-    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
         return pack(self, self.PARTS)

@@ -208,53 +208,19 @@ def explained_variance(values, returns):
 
 
 # --- 4. Update -----------------------------------------------------------------------------------
-# The variants of the authors' code and the options, each a small function chosen once when
-# the agent is built (PPO.__init__), so that update() reads as the algorithm, no branch.
 def normalized(adv):
     """Advantages scaled to mean 0 and standard deviation 1 (one advantage: left as it is)."""
     return (adv - adv.mean()) / (adv.std() + 1e-8) if len(adv) > 1 else adv
 
 
-def unchanged(adv):
-    return adv
-
-
-def shuffled(rng, n):
-    """The rollout's indices in a random order, each epoch anew."""
-    return rng.permutation(n)
-
-
-def in_order(rng, n):
-    """The rollout's indices in order (shuffle=False: the authors' code)."""
-    return np.arange(n)
-
-
-def clipped_to(max_norm):
-    """clip_grad_norm_ of a module's gradients to max_norm (max_grad_norm > 0)."""
-    return lambda module: nn.utils.clip_grad_norm_(module.parameters(), max_norm)
-
-
-def no_clip(module):
-    """max_grad_norm = 0, the default: the gradients as computed."""
-
-
-def kl_beyond(limit):
-    """Spinning Up's early stop (target_kl > 0): whether π has moved further than `limit`
-    from π_old on the rollout, where more epochs would only push it out of the clip."""
-    return lambda pi, o, a, logp_old: approx_kl(pi.log_prob(o, a), logp_old) > limit
-
-
-def never(pi, o, a, logp_old):
-    """target_kl = 0, the paper's: every epoch runs."""
-    return False
-
-
-def gradient_step(optimizer, loss, module, clip):
-    """One gradient step on `loss`; returns the gradient's norm, measured before `clip`."""
+def gradient_step(optimizer, loss, module, max_norm):
+    """One gradient step on `loss`; returns the gradient's norm, measured before the norm is
+    clipped to max_norm (option max_grad_norm; 0, the paper's: not clipped)."""
     optimizer.zero_grad()
     loss.backward()
     norm = grad_norm(module)
-    clip(module)
+    if max_norm > 0:
+        nn.utils.clip_grad_norm_(module.parameters(), max_norm)
     optimizer.step()
     return norm
 
@@ -271,13 +237,9 @@ class PPO:
                                      final_lr=cfg.final_lr)
         self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
                                     final_lr=cfg.final_lr)
-        # The variants, chosen once (section 4's functions): the paper's unless asked.
-        over = cfg.normalize_over if cfg.normalize_adv else None
-        self.normalize_rollout = normalized if over == "rollout" else unchanged
-        self.normalize_minibatch = normalized if over == "minibatch" else unchanged
-        self.order = shuffled if cfg.shuffle else in_order
-        self.too_far = kl_beyond(1.5 * cfg.target_kl) if cfg.target_kl > 0 else never
-        self.clip = clipped_to(cfg.max_grad_norm) if cfg.max_grad_norm > 0 else no_clip
+
+    PARTS = ("pi", "v", "pi_opt", "v_opt")  # in a checkpoint
+    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def update(self, rollout: Rollout, rng: np.random.Generator):
         cfg, dev = self.cfg, self.cfg.device
@@ -286,21 +248,32 @@ class PPO:
         with torch.no_grad():
             v_old, v_next = self.v(o).cpu().numpy(), self.v(tensor(rollout.o2)).cpu().numpy()
         adv = gae(rollout.r, v_old, v_next, rollout.terminated, rollout.ended, cfg.gamma, cfg.lam)
-        adv, ret = self.normalize_rollout(tensor(adv)), tensor(adv + v_old)
+        adv, ret = tensor(adv), tensor(adv + v_old)
+        over = cfg.normalize_over if cfg.normalize_adv else None
+        if over == "rollout":              # Spinning Up's, and the authors' code
+            adv = normalized(adv)
 
         steps = []              # per minibatch: epoch, losses, gradient norms, log ratio
         for epoch in range(cfg.epochs):
-            if epoch > 0 and self.too_far(self.pi, o, a, logp_old):
+            # Spinning Up's early stop (option target_kl; 0, the paper's: every epoch runs):
+            # once π is this far from π_old, more epochs would only push it out of the clip.
+            if (epoch > 0 and cfg.target_kl > 0
+                    and approx_kl(self.pi.log_prob(o, a), logp_old) > 1.5 * cfg.target_kl):
                 break
-            order = self.order(rng, rollout.n)
+            if cfg.shuffle:                    # minibatches in a new random order each epoch
+                order = rng.permutation(rollout.n)
+            else:                              # in order: the authors' code
+                order = np.arange(rollout.n)
             for start in range(0, rollout.n, cfg.minibatch_size):
                 idx = torch.as_tensor(order[start:start + cfg.minibatch_size])
+                adv_b = adv[idx]
+                if over == "minibatch":        # SB3's
+                    adv_b = normalized(adv_b)
                 logp = self.pi.log_prob(o[idx], a[idx])
-                l_pi = loss_pi(logp, logp_old[idx], self.normalize_minibatch(adv[idx]),
-                               cfg.clip_eps)
-                grad_pi = gradient_step(self.pi_opt, l_pi, self.pi, self.clip)
+                l_pi = loss_pi(logp, logp_old[idx], adv_b, cfg.clip_eps)
+                grad_pi = gradient_step(self.pi_opt, l_pi, self.pi, cfg.max_grad_norm)
                 l_v = loss_v(self.v(o[idx]), ret[idx])
-                grad_v = gradient_step(self.v_opt, l_v, self.v, self.clip)
+                grad_v = gradient_step(self.v_opt, l_v, self.v, cfg.max_grad_norm)
                 steps.append((epoch, l_pi.detach(), l_v.detach(), grad_pi, grad_v,
                               logp.detach() - logp_old[idx]))
         rollout.n = 0                           # on-policy: the rollout is used once
@@ -342,9 +315,6 @@ class PPO:
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: μ(s), clipped to [−1, 1]."""
         return np.clip(self.act(o, deterministic=True)[0], -1.0, 1.0)
-
-    PARTS = ("pi", "v", "pi_opt", "v_opt")  # in a checkpoint
-    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
         return pack(self, self.PARTS)

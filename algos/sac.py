@@ -40,7 +40,8 @@ Pseudocode (sections as in ddpg.py and ppo.py):
             V' ← (1 − τ) V' + τ V                                     # 4. update
         every eval_every steps: validate with a = tanh(μ(s)), log, checkpoint
 
-The authors' code (AUTHORS) changes three lines of it:
+The authors' code (AUTHORS) changes it in four places, one field each, written beside the
+paper's line in train(), SquashedGaussianPolicy and update():
         a = clip(tanh(μ(s)) + ε, −1, 1), ε from the OU process       # explore="ou"
         V: the target min(Q1, Q2)(s, ã) − α log N(ã; tanh μ(s), 1),
            ã ~ N(tanh μ(s), 1), unsquashed                          # v_target="gaussian"
@@ -133,8 +134,11 @@ class SquashedGaussianPolicy(nn.Module):
         super().__init__()
         self.body = mlp([obs_dim, *hidden], nn.ReLU, nn.ReLU)
         self.mu = nn.Linear(hidden[-1], act_dim)
-        self.log_std = (nn.Parameter(torch.zeros(act_dim), requires_grad=False) if fixed_std
-                        else nn.Linear(hidden[-1], act_dim))
+        self.fixed_std = fixed_std
+        if fixed_std:           # the authors' code: a parameter that no loss trains, σ = 1
+            self.log_std = nn.Parameter(torch.zeros(act_dim), requires_grad=False)
+        else:                   # [18]: log σ(s), a head beside μ(s)
+            self.log_std = nn.Linear(hidden[-1], act_dim)
 
     def forward(self, o, deterministic=False):
         a, logp, _, _ = self.sample(o, deterministic)
@@ -144,8 +148,10 @@ class SquashedGaussianPolicy(nn.Module):
         """(a, log π(a|s), μ(s), log σ(s)): forward() with the Gaussian's parameters."""
         h = self.body(o)
         mu = finite(self.mu(h), "the policy's μ(s)")
-        log_std = (self.log_std.expand_as(mu) if isinstance(self.log_std, nn.Parameter)
-                   else self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX))
+        if self.fixed_std:
+            log_std = self.log_std.expand_as(mu)
+        else:
+            log_std = self.log_std(h).clamp(LOG_STD_MIN, LOG_STD_MAX)
         std = log_std.exp()
         u = mu if deterministic else mu + std * torch.randn_like(mu)   # reparameterised
         return torch.tanh(u), squashed_log_prob(u, mu, std), mu, log_std
@@ -238,33 +244,6 @@ def policy_regularization(mu, log_std, reg):
 
 
 # --- 4. Update -----------------------------------------------------------------------------------
-# The authors' variants, each a function of the same shape as the paper's, chosen once when
-# the agent is built (SAC.__init__), so that update() reads as [18]'s algorithm, no branch.
-def v_target_sample(a_new, logp_new, mu, log_std):
-    """[18]: V's target takes the policy's own sample ã and log π(ã|s), detached (data)."""
-    return a_new.detach(), logp_new.detach()
-
-
-def v_target_sample_gaussian(a_new, logp_new, mu, log_std):
-    """The authors' code (v_target="gaussian"): gaussian_sample's unsquashed ã."""
-    return gaussian_sample(mu.detach(), log_std.detach())
-
-
-def actor_loss_soft(qs, batch, a_new, logp_new, mu, alpha):
-    """[18] eq. 10: loss_pi."""
-    return loss_pi(qs, batch, a_new, logp_new, alpha)
-
-
-def actor_loss_deterministic(qs, batch, a_new, logp_new, mu, alpha):
-    """The authors' code (actor_loss="deterministic"): loss_pi_deterministic, on Q1."""
-    return loss_pi_deterministic(qs[0], batch, mu)
-
-
-def no_penalty(mu, log_std, reg):
-    """policy_reg = 0, the paper's setting: nothing is added (x + 0.0 is x, bit for bit)."""
-    return 0.0
-
-
 class SAC:
     """Networks and optimizers of SAC with a V network, and one training step on a batch."""
 
@@ -285,17 +264,19 @@ class SAC:
                                     final_lr=cfg.final_lr)
         self.v_opt = make_optimizer(cfg.optimizer, self.v.parameters(), cfg.lr_v,
                                     final_lr=cfg.final_lr)
-        # The variants, chosen once (section 4's functions): the paper's unless asked.
-        self.v_sample = v_target_sample if cfg.v_target == "squashed" else v_target_sample_gaussian
-        self.actor_loss = actor_loss_soft if cfg.actor_loss == "soft" else actor_loss_deterministic
-        self.penalty = policy_regularization if cfg.policy_reg > 0 else no_penalty
+
+    PARTS = ("pi", "qs", "v", "v_targ", "pi_opt", "q_opt", "v_opt")  # in a checkpoint
+    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def update(self, batch):
         cfg = self.cfg
         # One reparameterised sample ã ~ π(·|s) serves all three losses: detached for the
         # V target, with its graph for the policy loss.
         a_new, logp_new, mu, log_std = self.pi.sample(batch["o"])
-        a_v, logp_v = self.v_sample(a_new, logp_new, mu, log_std)
+        if cfg.v_target == "squashed":         # [18] eq. 5: the policy's own sample, as data
+            a_v, logp_v = a_new.detach(), logp_new.detach()
+        else:                                  # the authors' code: unsquashed, gaussian_sample
+            a_v, logp_v = gaussian_sample(mu.detach(), log_std.detach())
 
         # Critics first. Trap on torch 2.x: building the policy loss through Q, then
         # stepping Q's optimizer, then calling backward on the policy loss fails ("modified
@@ -315,8 +296,12 @@ class SAC:
         for p in self.qs.parameters():
             p.requires_grad_(False)
         self.pi_opt.zero_grad()
-        l_pi = (self.actor_loss(self.qs, batch, a_new, logp_new, mu, cfg.alpha)
-                + self.penalty(mu, log_std, cfg.policy_reg))
+        if cfg.actor_loss == "soft":           # [18] eq. 10
+            l_pi = loss_pi(self.qs, batch, a_new, logp_new, cfg.alpha)
+        else:                                  # the authors' code: DDPG's eq. (5), on Q1
+            l_pi = loss_pi_deterministic(self.qs[0], batch, mu)
+        if cfg.policy_reg > 0:                 # Haarnoja's v1 code; the paper's is 0
+            l_pi = l_pi + policy_regularization(mu, log_std, cfg.policy_reg)
         l_pi.backward()
         grad_pi = grad_norm(self.pi)
         self.pi_opt.step()
@@ -336,20 +321,15 @@ class SAC:
 
     # --- 5. Act ----------------------------------------------------------------------------------
     @torch.no_grad()
-    def act(self, o, deterministic=False, noise=None):
-        """a ~ π(·|s), or tanh(μ(s)) when deterministic (validation); given exploration
-        noise, tanh(μ(s)) + noise clipped to [−1, 1] (explore="ou", the authors' code)."""
+    def act(self, o, deterministic=False):
+        """a ~ π(·|s), or tanh(μ(s)) when deterministic (validation)."""
         a, _ = self.pi(torch.as_tensor(o, dtype=torch.float32, device=self.cfg.device),
-                       deterministic or noise is not None)
-        a = a.cpu().numpy()
-        return a if noise is None else np.clip(a + noise, -1.0, 1.0)
+                       deterministic)
+        return a.cpu().numpy()
 
     def policy(self, o):
         """The deterministic policy, for validation and evaluation: tanh(μ(s))."""
         return self.act(o, deterministic=True)
-
-    PARTS = ("pi", "qs", "v", "v_targ", "pi_opt", "q_opt", "v_opt")  # in a checkpoint
-    POLICY_PARTS = ("pi",)                 # all that policy() needs (evaluate --export-policy)
 
     def state_dict(self):
         return pack(self, self.PARTS)
@@ -382,7 +362,10 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
     o, ep_ret = run.start(agent=agent, buffer=buf, noise=noise)         # plumbing
     with run:                                      # plumbing: a Ctrl-C waits for end_step
         for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
-            a = agent.act(o) if noise is None else agent.act(o, noise=noise())
+            if cfg.explore == "sample":            # [18]: a ~ π(·|s)
+                a = agent.act(o)
+            else:                                  # the authors' code: OU noise on tanh μ(s)
+                a = np.clip(agent.policy(o) + noise(), -1.0, 1.0)
             o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
             # Trap: store `terminated`, not `terminated or truncated`. At a time limit the
             # episode was cut short, not ended: V'(s') still counts in the backup.
@@ -391,7 +374,7 @@ def train(env_fn, cfg: SACConfig, run_dir=None, resume=False, progress=None):
             if terminated or truncated:
                 run.episode_done(ep_ret)                            # plumbing: for the log
                 o, ep_ret = env.reset()[0], 0.0
-                if noise is not None:
+                if cfg.explore == "ou":
                     noise.reset()
             if buf.n >= cfg.update_after:
                 stats = agent.update(buf.sample(cfg.batch_size, rng))

@@ -199,21 +199,20 @@ def test_a_config_from_before_an_option_existed_reads_with_the_options_default()
 
 
 def test_grad_norm_measures_and_changes_nothing_and_ppos_clip_is_a_step_of_its_own():
-    from algos.ppo import clipped_to, gradient_step, no_clip
+    from algos.ppo import gradient_step
     net = torch.nn.Linear(2, 1, bias=False)
     net.weight.grad = torch.tensor([[3.0, 4.0]])
     assert grad_norm(net) == pytest.approx(5.0)
     assert net.weight.grad.tolist() == [[3.0, 4.0]]              # a measurement only
-    clipped_to(1.0)(net)
-    assert net.weight.grad.norm().item() == pytest.approx(1.0)
     # One gradient step: the norm logged is the one before the clip.
     net.weight.data.zero_()
     opt = torch.optim.SGD(net.parameters(), lr=1.0)
     loss = (net(torch.tensor([[3.0, 4.0]])) - 1.0).sum() * -1.0   # d loss / d w = (−3, −4)
-    assert gradient_step(opt, loss, net, clipped_to(1.0)) == pytest.approx(5.0)
+    assert gradient_step(opt, loss, net, max_norm=1.0) == pytest.approx(5.0)
+    assert net.weight.grad.norm().item() == pytest.approx(1.0)          # clipped
     assert net.weight.data[0].tolist() == pytest.approx([0.6, 0.8])     # moved by norm 1
     loss = (net(torch.tensor([[3.0, 4.0]])) - 1.0).sum() * -1.0
-    assert gradient_step(opt, loss, net, no_clip) == pytest.approx(5.0)
+    assert gradient_step(opt, loss, net, max_norm=0.0) == pytest.approx(5.0)   # 0: no clip
     assert net.weight.data[0].tolist() == pytest.approx([3.6, 4.8])     # moved by norm 5
 
 

@@ -261,12 +261,33 @@ def test_authors_v_target_uses_the_minimum_of_the_twin_q_networks():
     assert l_two.item() == pytest.approx(l_one.item())
 
 
-def test_authors_exploration_is_the_tanh_mean_plus_noise_clipped():
-    agent = authors_agent()
-    o = np.array([0.3, -0.2, 0.1, 0.0], dtype=np.float32)
-    mean = agent.act(o, deterministic=True)
+def test_authors_exploration_is_the_tanh_mean_plus_noise_clipped(monkeypatch):
+    # explore="ou" in train(): with the noise held at one value and no update made, every
+    # stored action is clip(tanh μ(s) + noise, −1, 1) of the agent's deterministic policy.
+    import algos.sac as sac_module
     noise = np.array([0.25, -5.0])
-    assert agent.act(o, noise=noise) == pytest.approx(np.clip(mean + noise, -1, 1))
+
+    class HeldNoise:
+        def __init__(self, *args):
+            pass
+
+        def __call__(self):
+            return noise
+
+        def reset(self):
+            pass
+
+    agents, stored = [], []
+    monkeypatch.setattr(sac_module, "OUNoise", HeldNoise)
+    monkeypatch.setattr(sac_module, "SAC", lambda *args: agents.append(SAC(*args)) or agents[0])
+    monkeypatch.setattr(sac_module.ReplayBuffer, "store",
+                        lambda buf, o, a, *rest: stored.append((o.copy(), a.copy())))
+    train(PointToOrigin, SACConfig(total_steps=40, eval_every=40, update_after=100,
+                                   **{**SMALL, **AUTHORS}))
+    assert len(stored) == 40
+    for o, a in stored:
+        assert a == pytest.approx(np.clip(agents[0].policy(o) + noise, -1, 1))
+    assert {a[1] for _, a in stored} == {-1.0}                  # the noise's −5, clipped
 
 
 def test_each_authors_field_alone_changes_the_update_and_the_preset_is_a_valid_config():
