@@ -28,7 +28,7 @@ import numpy as np
 import algos
 import envs
 from envs.baselines import yaw_feedback
-from services import run_folder, video
+from services import folder_contract, video
 from services.cli import (UsageError, as_command, check_episode_options, env_for, is_laelaps,
                           stoppable)
 from services.policies import (export_policy, load_policy, neutral_policy, read_run_or_policy,
@@ -134,11 +134,11 @@ def check_args(args):
             raise UsageError(f"--speed must lie in [0.05, 20], got {args.speed:g}")
         if len(args.runs) > 2:
             raise UsageError(f"--video films one run, or two side by side, not {len(args.runs)}")
-        run_folder.check_writable(args.video, "--video")
+        folder_contract.check_writable(args.video, "--video")
     if args.export_policy:
         if Path(args.export_policy).suffix != ".pt":
             raise UsageError(f"--export-policy {args.export_policy}: name the file .pt")
-        run_folder.check_writable(args.export_policy, "--export-policy")
+        folder_contract.check_writable(args.export_policy, "--export-policy")
         if len(args.runs) != 1 or not Path(args.runs[0]).is_dir():
             raise UsageError("--export-policy takes one run folder")
     modes = [m for m, given in (("--policy", args.policy), ("--interactive", args.interactive),

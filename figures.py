@@ -31,12 +31,12 @@ import numpy as np
 import envs
 from algos import variant_label
 from envs import baselines
-from services import claims, plots, run_folder
+from services import claims, plots, folder_contract
 from services.cli import (UsageError, as_command, check_episode_options, env_for, is_laelaps,
                           stoppable)
 from services.policies import (GOAL_EPISODES, goals, is_policy_file, load_policy,
                                read_run_or_policy, rollout, rollout_env)
-from services.run_folder import read_settings
+from services.folder_contract import read_settings
 from services.summary import (compare, compare_goals, group_by_algo, group_by_setting, summary,
                               write_per_seed)
 
@@ -62,7 +62,7 @@ def fig5a_references(run_dirs, budget=None):
     episodes."""
     settings = [read_settings(run_dir) for run_dir in run_dirs]
     algorithms = {s["algo"] for s in settings}
-    last = max(run_folder.read_progress(run_dir)[-1]["step"] for run_dir in run_dirs)
+    last = max(folder_contract.read_progress(run_dir)[-1]["step"] for run_dir in run_dirs)
     last = min(last, budget or last)
     levels = [baselines.validation_levels(s["env"], s["config"].eval_episodes) for s in settings]
     return {"references": AUTHORS_DDPG if "ddpg" in algorithms else {},
@@ -206,7 +206,7 @@ def check_args(args):
         ("--fig6", args.fig6 and f"{args.fig6}a.png"),
         ("--fig6", args.fig6 and f"{args.fig6}b.png")) if path]
     for option, path in outputs:
-        run_folder.check_writable(path, option)
+        folder_contract.check_writable(path, option)
     paths = [os.path.realpath(path) for _, path in outputs]
     if len(set(paths)) < len(paths):
         raise UsageError("two outputs of this command name the same file: "
@@ -222,7 +222,7 @@ def check_args(args):
             if is_policy_file(run_dir):
                 raise UsageError(f"{run_dir} holds a policy, not a run's validations: the "
                                  "learning curves need run folders")
-            run_folder.read_progress(run_dir)
+            folder_contract.read_progress(run_dir)
 
 
 def main(argv=None):

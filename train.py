@@ -33,12 +33,12 @@ numerics.configure_command(__name__)
 import gymnasium as gym
 
 import envs  # registers the Laelaps env ids
-from services import run_folder
-from services import runner
+from services import folder_contract
+from services import launch
 from algos import ALGOS
 from algos.config import check_memory, config_fields
 from services.cli import UsageError, as_command, make_env
-from services.run_folder import CONFIG
+from services.folder_contract import CONFIG
 
 DEFAULT_ENV = "Laelaps-Ramp10-v0"
 
@@ -245,7 +245,7 @@ def resume_command(args, jobs):
     where = (f"--ray{'' if args.ray == 'local' else ' ' + args.ray}" if args.ray
              else f"--workers {args.workers or 1}")
     return (f"python train.py --resume {' '.join(str(job[3]) for job in jobs)} {where}"
-            f"{runner.native_flag()}")
+            f"{launch.native_flag()}")
 
 
 def plan(args):
@@ -264,7 +264,7 @@ def plan(args):
         if len(set(map(os.path.realpath, args.resume))) < len(args.resume):
             raise UsageError("--resume: a run folder is given twice")
         planned = [p for run_dir in args.resume
-                   if (p := run_folder.resume_job(Path(run_dir), args.algo, args.steps)) is not None]
+                   if (p := folder_contract.resume_job(Path(run_dir), args.algo, args.steps)) is not None]
         return [job for job, _ in planned], {job[3]: settings for job, settings in planned}
 
     if args.algo is None:
@@ -289,7 +289,7 @@ def plan(args):
                 raise UsageError(f"{algo}: {err}") from None
             name = f"{algo}{'-' + args.preset if args.preset else ''}-{env_id}-s{cfg.seed}{suffix}"
             run_dir = Path(args.out or "runs") / name if several else Path(args.out or Path("runs") / name)
-            run_folder.check_new_folder(run_dir)
+            folder_contract.check_new_folder(run_dir)
             jobs.append((algo, env_id, cfg, run_dir, False))
             settings[run_dir] = run_settings(algo, env_id, cfg)
     return jobs, settings
@@ -304,9 +304,9 @@ def main(argv=None):
         texts = {run_dir / CONFIG: json.dumps(s, indent=2) for run_dir, s in settings.items()}
         if args.resume:
             for path, text in texts.items():
-                run_folder.write_atomically(path, text)
+                folder_contract.write_atomically(path, text)
         else:
-            run_folder.make_folders(texts)
+            folder_contract.make_folders(texts)
     except UsageError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -319,8 +319,8 @@ def main(argv=None):
         # The live line only on a terminal: with either stream sent to a file (a log,
         # nohup, a cluster job), one plain line per validation.
         interactive = sys.stderr.isatty() and sys.stdout.isatty()
-        return runner.run(*jobs[0], interactive=interactive, tensorboard=args.tensorboard)
-    return runner.run_many(jobs, args.workers or 1, args.tensorboard, resume_command(args, jobs))
+        return launch.run(*jobs[0], interactive=interactive, tensorboard=args.tensorboard)
+    return launch.run_many(jobs, args.workers or 1, args.tensorboard, resume_command(args, jobs))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """DDPG, SAC and PPO, one self-contained file each, built from the pieces in algos/core.py
-(networks, buffer, soft update, optimizers), with their config checks in algos/config.py
-a training run's files (progress.csv, checkpoints) in algos/run_files.py and its machinery
-(signals, the exact resume, TrainingRun) in algos/training_run.py.
+(networks, buffer, soft update, optimizers), with their config checks in algos/config.py,
+a training run's files on disk (progress.csv, checkpoints) in algos/disk.py, a run in
+progress (signals, the exact resume, TrainingRun) in algos/training_run.py, and the
+tests' fault hooks (a kill or a Ctrl-C at a chosen moment) in algos/faults.py.
 
 ALGOS maps each name to its Algo: config class, agent class, train function, and the
 fields the authors' code sets differently from the paper's equations (train.py --preset

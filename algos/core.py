@@ -178,14 +178,6 @@ class Rollout:
     def full(self):
         return self.n == self.size
 
-    def end_episode(self):
-        """Mark the last transition as the end of its episode, keeping `terminated`. Used
-        when a checkpoint from before exact resumes (which did not keep the episode under
-        way) is resumed: a new episode starts, and GAE must not carry its advantages back
-        into the old one (which still bootstraps from its o2)."""
-        if self.n:
-            self.ended[self.n - 1] = 1.0
-
     def state_dict(self):
         return {**{k: torch.as_tensor(getattr(self, k)) for k in self.KEYS}, "n": self.n}
 

@@ -33,7 +33,7 @@ import torch.nn as nn
 
 from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
 from algos.core import (OPTIMIZERS, OUNoise, ReplayBuffer, finite, grad_norm, make_optimizer, mlp,
-                        pack, soft_update, to_env_action, unpack)
+                        pack, seed_everything, soft_update, to_env_action, unpack)
 from algos.training_run import TrainingRun
 
 ALGO = "ddpg"
@@ -239,14 +239,18 @@ def train(env_fn, cfg: DDPGConfig, run_dir=None, resume=False, progress=None):
     run_dir, resume, progress: as training_run.TrainingRun, which does the plumbing (the log,
     checkpoints, Ctrl-C) and runs the validations. Ctrl-C saves a checkpoint, then raises KeyboardInterrupt.
     """
+    seed_everything(cfg.seed)             # Python's, numpy's and torch's generators, first
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
-    env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
+    env, rng = run.env, run.rng           # plumbing: the training env, the algorithm's generator
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     agent = DDPG(obs_dim, act_dim, cfg)
     buf = ReplayBuffer(obs_dim, act_dim, cfg.buffer_size, cfg.device)
     noise = OUNoise(act_dim, cfg.ou_mu, cfg.ou_theta, cfg.ou_sigma, cfg.ou_dt, rng)   # at rest
-    o, ep_ret = run.start(agent=agent, buffer=buf, noise=noise)         # plumbing
+    # The first reset, env.reset(seed=cfg.seed); or, on a resume, every part loaded back
+    # from the checkpoint and the episode under way replayed (training_run.py).
+    start, o, ep_ret = run.reset_or_resume(agent=agent, buffer=buf, noise=noise)   # plumbing
     with run:                                      # plumbing: a Ctrl-C waits for end_step
-        for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
+        for t in range(start, cfg.total_steps):
             a = agent.act(o, noise())
             o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
             # Trap: store `terminated`, not `terminated or truncated`. At a time limit the

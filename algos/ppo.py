@@ -35,7 +35,7 @@ import torch.nn as nn
 
 from algos.config import NON_NEGATIVE, POSITIVE, RATE, UNIT_INTERVAL, check_config, param
 from algos.core import (OPTIMIZERS, Rollout, finite, grad_norm, make_optimizer, mlp, pack,
-                        to_env_action, unpack)
+                        seed_everything, to_env_action, unpack)
 from algos.training_run import TrainingRun
 
 ALGO = "ppo"
@@ -338,16 +338,18 @@ def train(env_fn, cfg: PPOConfig, run_dir=None, resume=False, progress=None):
     checkpoints, Ctrl-C) and runs the validations. A checkpoint also holds the rollout collected so far, so a
     resumed run goes on with it.
     """
+    seed_everything(cfg.seed)             # Python's, numpy's and torch's generators, first
     run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)      # plumbing
-    env, obs_dim, act_dim, rng = run.env, run.obs_dim, run.act_dim, run.rng   # plumbing
+    env, rng = run.env, run.rng           # plumbing: the training env, the algorithm's generator
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     agent = PPO(obs_dim, act_dim, cfg)
     rollout = Rollout(obs_dim, act_dim, cfg.rollout_steps,
                       act_dim if cfg.log_prob == "lapan" else None)
-    o, ep_ret = run.start(agent=agent, rollout=rollout)                 # plumbing
-    if run.episode_restarted:              # plumbing: an old checkpoint's resume cut the episode
-        rollout.end_episode()
+    # The first reset, env.reset(seed=cfg.seed); or, on a resume, every part loaded back
+    # from the checkpoint and the episode under way replayed (training_run.py).
+    start, o, ep_ret = run.reset_or_resume(agent=agent, rollout=rollout)   # plumbing
     with run:                                      # plumbing: a Ctrl-C waits for end_step
-        for t in range(run.step, cfg.total_steps):     # plumbing: run.step > 0 on a resume
+        for t in range(start, cfg.total_steps):
             a, logp = agent.act(o)
             # The Gaussian sample is unbounded: the env gets it clipped to [−1, 1]
             # (to_env_action), the rollout the sample itself, whose log-probability the

@@ -1,9 +1,8 @@
 """The machinery of a training run, which a student may skip: Ctrl-C and SIGTERM, the
 episode under way (what an exact resume replays), and TrainingRun, which puts them together
-with the run's files (algos/run_files.py) so that each train() is its algorithm's loop, with
+with the run's files (algos/disk.py) so that each train() is its algorithm's loop, with
 the lines that touch this machinery marked `# plumbing`.
 """
-import os
 import signal
 import sys
 import time
@@ -15,10 +14,11 @@ import numpy as np
 import torch
 import torch.nn as nn
 
-from algos.core import seed_everything, to_env_action, validate
-from algos.run_files import (CHECKPOINT, INTERRUPT_AT_STEP, ProgressLog,
-                             checkpoint_fields, load_checkpoint, load_states, restore_rngs,
-                             rng_states, save_checkpoint)
+from algos import faults
+from algos.core import to_env_action, validate
+from algos.disk import (CHECKPOINT, ProgressLog, check_resumable, checkpoint_fields,
+                        load_checkpoint, load_states, restore_rngs, rng_states,
+                        save_checkpoint)
 
 
 def mean_or_nan(values):
@@ -132,16 +132,18 @@ def parameter_counts(parts):
 
 
 class TrainingRun:
-    """The plumbing of a training run, the same for the three algorithms: seeding, the
-    training and validation envs, resume, the validation schedule, progress.csv,
-    checkpoints, Ctrl-C and SIGTERM, the progress callback. What an algorithm *is* (act,
-    store, update) stays in its own train(), a plain loop:
+    """The plumbing of a training run, the same for the three algorithms: the training
+    and validation envs, the first reset or the resume, the validation schedule,
+    progress.csv, checkpoints, Ctrl-C and SIGTERM, the progress callback. What an algorithm
+    *is* (act, store, update) stays in its own train(), a plain loop:
 
+        seed_everything(cfg.seed)
         run = TrainingRun(ALGO, env_fn, cfg, run_dir, resume, progress)
-        env, agent, buf = run.env, ...(run.obs_dim, run.act_dim, cfg), ...
-        o, ep_ret = run.start(agent=agent, buffer=buf)       # what a checkpoint holds
+        env, rng = run.env, run.rng
+        agent, buf = ..., ...
+        start, o, ep_ret = run.reset_or_resume(agent=agent, buffer=buf)  # what a checkpoint holds
         with run:                                              # Ctrl-C waits for a step's end
-            for t in range(run.step, cfg.total_steps):
+            for t in range(start, cfg.total_steps):
                 a = agent.act(o)
                 o2, r, terminated, truncated, _ = env.step(to_env_action(a, env.action_space))
                 buf.store(o, a, r, o2, terminated)
@@ -169,7 +171,6 @@ class TrainingRun:
     """
 
     def __init__(self, algo, env_fn, cfg, run_dir=None, resume=False, progress=None):
-        seed_everything(cfg.seed)
         self.algo, self.cfg, self.run_dir, self.resumed, self.progress = \
             algo, cfg, run_dir, resume, progress
         self.rng = np.random.default_rng(cfg.seed)
@@ -177,16 +178,16 @@ class TrainingRun:
         self.action_space = self.env.action_space
         if not isinstance(self.action_space, gym.spaces.Box):
             raise ValueError(f"{algo.upper()} needs a Box action space, got {self.action_space}")
-        self.obs_dim, self.act_dim = self.env.observation_space.shape[0], self.action_space.shape[0]
         self.log, self.step, self.episodes, self.elapsed = ProgressLog(run_dir), 0, 0, 0.0
         self.parts, self.stats, self.train_returns, self.row = {}, [], [], None
         self.signals = DeferredInterrupt()
-        self.episode_restarted = False     # a resume from an old checkpoint began a new episode
 
-    def start(self, **parts):
+    def reset_or_resume(self, **parts):
         """Register what a checkpoint holds (name=object with state_dict; None: not in this
-        run); on resume, load it all back and replay the episode under way. Returns the
-        observation and the episode's return so far."""
+        run). Then the first reset, env.reset(seed=cfg.seed); or, on a resume, every part
+        loaded back from the checkpoint and the episode under way replayed. Returns the
+        step to go on from (0, or the checkpoint's), the observation and the episode's
+        return so far."""
         self.parts = {name: part for name, part in parts.items() if part is not None}
         if self.progress is not None:            # a command line run: say what is trained
             print(f"{self.algo}: " + ", ".join(f"{name} {count:,}" for name, count
@@ -195,7 +196,7 @@ class TrainingRun:
         o, ep_ret = self._resume() if self.resumed else self._begin()
         self.t0 = time.time()
         self.last_row_time, self.last_row_step = self.t0, self.step
-        return o, ep_ret
+        return self.step, o, ep_ret
 
     def _begin(self):
         self.action_space.seed(self.cfg.seed)                # for a wrapper that samples it
@@ -203,12 +204,12 @@ class TrainingRun:
         return o, 0.0
 
     def _resume(self):
-        state = load_checkpoint(Path(self.run_dir) / CHECKPOINT, self.algo)
+        path = Path(self.run_dir) / CHECKPOINT
+        state = load_checkpoint(path, self.algo)
+        check_resumable(state, path)
         with checkpoint_fields():
             self.step, self.episodes = int(state["step"]), int(state["episodes"])
             self.elapsed = float(state["elapsed"])
-        if "episode" not in state:
-            return self._resume_old(state)
         load_states(state, self.parts)
         self.log.resume_at(self.step)            # rows after the checkpoint are written again
         with checkpoint_fields():
@@ -228,22 +229,6 @@ class TrainingRun:
               "deterministic given its seed and actions, so the rows from here on may differ "
               "from a run that never stopped", file=sys.stderr)
         return o, ep_ret
-
-    def _resume_old(self, state):
-        """A checkpoint written before resumes replayed the episode under way: as resumes
-        went then, a new episode, seeded from the step count (and no OU state, which such
-        checkpoints lack: it starts at rest)."""
-        load_states(state, {k: v for k, v in self.parts.items() if k != "noise"})
-        self.log.resume_at(self.step)
-        with checkpoint_fields():
-            restore_rngs(state["rngs"], self.rng)
-        self.episode_restarted = True
-        print(f"note: {CHECKPOINT} was written before resumes replayed the episode under way: "
-              f"a new episode starts at step {self.step}, and the rows from here on may differ "
-              "from a run that never stopped", file=sys.stderr)
-        self.action_space.seed(self.cfg.seed + self.step)
-        o, _ = self.env.reset(seed=self.cfg.seed + self.step)
-        return o, 0.0
 
     def __enter__(self):
         """From here a first Ctrl-C or SIGTERM only asks to stop: end_step honours it."""
@@ -281,8 +266,7 @@ class TrainingRun:
     def end_step(self, step):
         """Env step `step` is done: call progress (with the row, if this step validated),
         and on a first Ctrl-C or SIGTERM save a checkpoint and stop (KeyboardInterrupt)."""
-        if os.environ.get(INTERRUPT_AT_STEP) == str(step):
-            signal.raise_signal(signal.SIGINT)      # as Ctrl-C does, on every system
+        faults.step_done(step)                   # the tests' hook (algos/faults.py)
         self.step, row, self.row = step, self.row, None
         stop = self.signals
         if self.progress is not None:

@@ -38,7 +38,7 @@ import torch
 
 import envs  # noqa: F401  (registers the ids)
 from algos import ALGOS, training_run
-from services.run_folder import read_progress
+from services.folder_contract import read_progress
 
 ENV_ID = "Laelaps-Ramp10-v0"
 FIG5A = {"ddpg": 20_000, "sac": 20_000, "ppo": 25_000}      # steps per run, 3 seeds each

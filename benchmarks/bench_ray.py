@@ -27,7 +27,7 @@ from pathlib import Path
 import ray
 
 from services import cluster
-from services import run_folder
+from services import folder_contract
 from benchmarks.bench_budget import makespan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -71,7 +71,7 @@ def transfer_time(files, n):
             for _ in range(n):
                 ray.get(mailbox.put.remote("bench", 0, files))
                 for name, data in ray.get(mailbox.take.remote())["bench"].items():
-                    run_folder.write_atomically(Path(folder) / name, data)
+                    folder_contract.write_atomically(Path(folder) / name, data)
             take = (time.time() - t0) / n - put       # minus the put it needed
         return put, max(take, 0.0)
     finally:

@@ -26,7 +26,7 @@ import gymnasium as gym  # noqa: E402
 import torch  # noqa: E402
 
 import envs  # noqa: E402,F401  (registers the Laelaps env ids)
-from services import run_folder  # noqa: E402
+from services import folder_contract  # noqa: E402
 from algos import ALGOS  # noqa: E402
 from algos.training_run import WALL_CLOCK
 
@@ -45,12 +45,12 @@ def default_sample():
 
 def check(run_dir, steps):
     """(verdict, seconds): "same", "differs at step N (column)" or why it was not retrained."""
-    settings = run_folder.read_settings(run_dir)
+    settings = folder_contract.read_settings(run_dir)
     made = settings.get("numerics", {}).get("mode", "native")
     if made != "portable":
         cpu = settings.get("numerics", {}).get("cpu", "an unrecorded CPU")
         return f"made in {made} numerics on {cpu}: not retrained", 0.0
-    kept = [r for r in run_folder.read_progress(run_dir) if r["step"] <= steps]
+    kept = [r for r in folder_contract.read_progress(run_dir) if r["step"] <= steps]
     cfg = dataclasses.replace(settings["config"], total_steps=steps)
     t0 = time.time()
     with tempfile.TemporaryDirectory() as tmp:

@@ -36,7 +36,7 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the env ids)
 from services import summary as summaries
-from services import plots, run_folder
+from services import plots, folder_contract
 from algos.core import validate
 from algos.training_run import VALIDATION_SEED
 from algos.ddpg import DDPGConfig
@@ -107,7 +107,7 @@ def summary(run_dirs):
     """The columns of figures.py's --summary, for runs that have only a progress.csv."""
     print(summaries.stats_header(24))
     for run_dir in run_dirs:
-        stats = summaries.run_stats(run_folder.read_progress(run_dir))
+        stats = summaries.run_stats(folder_contract.read_progress(run_dir))
         print(summaries.stats_row(Path(run_dir).name, stats, 24))
 
 

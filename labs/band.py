@@ -8,14 +8,14 @@ half-width of plots.mean_and_band (Student's t over the runs, the band of
 """
 import sys
 
-from services import plots, run_folder
+from services import plots, folder_contract
 from services.cli import UsageError
 
 
 def band_rows(run_dirs):
     """(step, mean, half-width, lowest, highest) at each step all the runs share."""
     curves = [([r["step"] for r in rows], [r["eval_return"] for r in rows])
-              for rows in map(run_folder.read_progress, run_dirs)]
+              for rows in map(folder_contract.read_progress, run_dirs)]
     steps, mean, half = plots.mean_and_band(curves)
     _, values = plots.aligned(curves)
     return list(zip(steps, mean, half, values.min(axis=0), values.max(axis=0)))

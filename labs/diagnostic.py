@@ -1,6 +1,6 @@
 """Lab 4, Build it: draw any diagnostic column of progress.csv, one line per run.
 
-Write plot_column. run_folder.read_progress(run_dir) gives the rows of a run's
+Write plot_column. folder_contract.read_progress(run_dir) gives the rows of a run's
 progress.csv, as dicts of floats; the columns of each algorithm are listed in docs/algorithms/.
 
 Check: python -m labs.check 4 --build
@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")               # files only, no window
 import matplotlib.pyplot as plt  # noqa: E402,F401  (for your code)
 
-from services import run_folder  # noqa: E402,F401  (for your code)
+from services import folder_contract  # noqa: E402,F401  (for your code)
 
 
 def plot_column(run_dirs, column, path):

@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 from typing import NamedTuple
 
-from services import run_folder, stats
+from services import folder_contract, stats
 from services.cli import UsageError
 from services.summary import group_by_algo, group_by_setting
 
@@ -62,10 +62,10 @@ def fig4_runs(study, name, form):
     """Fig. 4's groups by setting; its default setting (1/α = 150, Adam) is the first 4000
     steps of the same form's Fig. 5a runs of the seeds the other settings have."""
     swept = experiment(study, f"{name}{form}")
-    seeds = {run_folder.read_settings(run)["config"].seed for run in swept}
+    seeds = {folder_contract.read_settings(run)["config"].seed for run in swept}
     algo, _ = DEFAULT[name]
     shared = [run for run in fig5a_runs(study, form)[algo]
-              if run_folder.read_settings(run)["config"].seed in seeds]
+              if folder_contract.read_settings(run)["config"].seed in seeds]
     return {short(label): runs for label, runs in group_by_setting(swept + shared).items()}
 
 
@@ -86,7 +86,7 @@ def goal_rate(study, run, env_id):
 
 
 def curves(runs, budget):
-    return [[r["eval_return"] for r in run_folder.read_progress(run) if r["step"] <= budget]
+    return [[r["eval_return"] for r in folder_contract.read_progress(run) if r["step"] <= budget]
             for run in runs]
 
 
@@ -118,7 +118,7 @@ def planned(groups, experiment):
 
 def fig5a_claims(study, form):
     groups = fig5a_runs(study, form)
-    rows = {name: [run_folder.read_progress(run) for run in runs] for name, runs in groups.items()}
+    rows = {name: [folder_contract.read_progress(run) for run in runs] for name, runs in groups.items()}
     n, final = sizes(groups), planned(groups, "fig5a")
     summed = {k: [stats.run_statistics(r, FIG5A, 0, TOP) for r in v] for k, v in rows.items()}
     first = {k: [s["first"] for s in v] for k, v in summed.items()}
@@ -155,7 +155,7 @@ def fig4_claims(study, form):
     for name in ("fig4a", "fig4b"):
         groups = fig4_runs(study, name, form)
         mean[name] = ((sizes(groups), planned(groups, "fig4")), {
-            setting: [stats.run_statistics(run_folder.read_progress(run), budget, start, TOP)["mean"]
+            setting: [stats.run_statistics(folder_contract.read_progress(run), budget, start, TOP)["mean"]
                       for run in runs] for setting, runs in groups.items()})
     (n_a, alpha), (n_b, optimizer) = mean["fig4a"], mean["fig4b"]
     f = stats.f_test(list(alpha.values()))

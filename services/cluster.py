@@ -37,12 +37,13 @@ from pathlib import Path
 import ray
 
 from services import numerics
-from services import run_folder
-from services import runner
-from algos.run_files import CHECKPOINT, KILL_AT_SAVE, PROGRESS
+from services import folder_contract
+from services import launch
+from algos.faults import KILL_AT_SAVE
+from algos.disk import CHECKPOINT, PROGRESS
 from algos.training_run import STOP_SIGNALS
 from services.cli import UsageError
-from services.run_folder import CONFIG, LEARNING_CURVE
+from services.folder_contract import CONFIG, LEARNING_CURVE
 
 ROOT = Path(__file__).resolve().parents[1]     # the repository, shipped to the workers
 # What a run folder holds that comes back, in the order it is written on the driver:
@@ -126,7 +127,7 @@ def train_task(algo, env_id, cfg, key, mailbox, cpus):
         return None
 
     try:
-        code = runner.run(algo, env_id, cfg, run_dir, resume=(run_dir / CHECKPOINT).exists(),
+        code = launch.run(algo, env_id, cfg, run_dir, resume=(run_dir / CHECKPOINT).exists(),
                          interactive=False, hook=ship, shown_as=key)
         ray.get(mailbox.put.remote(key, attempt, files_of(run_dir)))    # with the figure
         return code
@@ -163,7 +164,7 @@ def run_all(jobs, address, cpus_per_run, resume_command):
     try:
         with ExitStack() as held:
             for job in jobs:
-                held.enter_context(run_folder.locked(job[3]))
+                held.enter_context(folder_contract.locked(job[3]))
             connect(address, {job[3].parent for job in jobs}, cpus_per_run)
             try:
                 return _drive(jobs, cpus_per_run, resume_command)
@@ -199,7 +200,7 @@ def _drive(jobs, cpus_per_run, resume_command):
             for key, files in ray.get(mailbox.take.remote()).items():
                 for file in FILES:
                     if file in files:
-                        run_folder.write_atomically(Path(key) / file, files[file])
+                        folder_contract.write_atomically(Path(key) / file, files[file])
             for ref in done:
                 codes.append(_result(ref, tasks.pop(ref)))
     finally:

@@ -1,5 +1,5 @@
 """The paper's figures, drawn from run folders and rollouts (used by figures.py, and by the
-runner for each run's learning_curve.png).
+services/launch.py for each run's learning_curve.png).
 
 Every function takes plain data (rows of progress.csv, arrays from a rollout) and writes
 one PNG, so a figure can be redrawn without retraining.
@@ -12,7 +12,7 @@ matplotlib.use("Agg")               # headless: files only, no window
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from services import run_folder  # noqa: E402
+from services import folder_contract  # noqa: E402
 from services.stats import t_quantile  # noqa: E402
 from robot.params import MAX_TORQUE  # noqa: E402   (the limit drawn on Fig. 6b)
 
@@ -58,12 +58,12 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
     png = io.BytesIO()
     fig.savefig(png, format="png", dpi=100)
     plt.close(fig)
-    run_folder.write_atomically(path, png.getvalue())   # never half a file, even at Ctrl-C
+    folder_contract.write_atomically(path, png.getvalue())   # never half a file, even at Ctrl-C
 
 
 def validation_curves(run_dirs, budget=None):
     """One (steps, validation returns) pair per run folder, up to step budget if given."""
-    rows = [[r for r in run_folder.read_progress(d) if budget is None or r["step"] <= budget]
+    rows = [[r for r in folder_contract.read_progress(d) if budget is None or r["step"] <= budget]
             for d in run_dirs]
     return [([r["step"] for r in run], [r["eval_return"] for r in run]) for run in rows]
 

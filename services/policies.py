@@ -19,10 +19,10 @@ import torch
 from algos import ALGOS
 from algos.config import check_memory
 from algos.core import episode, pack, to_env_action, unpack
-from algos.run_files import CHECKPOINT, MiB, load_checkpoint, load_states, read_data
-from services import run_folder
+from algos.disk import CHECKPOINT, MiB, load_checkpoint, load_states, read_data
+from services import folder_contract
 from services.cli import UsageError, is_laelaps, make_env
-from services.run_folder import CONFIG, read_settings
+from services.folder_contract import CONFIG, read_settings
 
 SAMPLE_EVERY = 0.01       # s between the samples of Figs. 6a and 6b
 
@@ -31,7 +31,7 @@ def load_policy(source, env_id=None):
     """The deterministic policy of a run folder or of a policy file (--export-policy), as
     a function obs -> env action, and its settings.
 
-    Everything read is checked first (run_folder.read_settings, load_checkpoint, the
+    Everything read is checked first (folder_contract.read_settings, load_checkpoint, the
     networks' shapes); so is env_id (default: the run's own), which must have the
     observation and action spaces the policy was trained with.
     """
@@ -70,7 +70,7 @@ def load_agent(source, env_id=None):
             # checkpoint of another run would roll out, or export, foreign weights).
             state = load_checkpoint(source / CHECKPOINT, algo)
             cfg, recorded = settings["config"], state.get("config")
-            if not run_folder.same_run(dataclasses.asdict(cfg), isinstance(recorded, dict)
+            if not folder_contract.same_run(dataclasses.asdict(cfg), isinstance(recorded, dict)
                                        and {**recorded, "device": "cpu"}):
                 raise ValueError(f"its {CHECKPOINT} is not of the run that its config.json "
                                  "describes")
@@ -123,7 +123,7 @@ def export_policy(run_dir, path):
             "policy": PolicyParts(agent).state_dict()}
     buffer = io.BytesIO()
     torch.save(data, buffer)
-    run_folder.write_atomically(path, buffer.getvalue())
+    folder_contract.write_atomically(path, buffer.getvalue())
     return len(buffer.getvalue())
 
 
@@ -139,7 +139,7 @@ def read_policy_file(path):
         if not isinstance(data.get("policy"), dict):
             raise ValueError("it holds no weights (its part 'policy' is missing or not a "
                              "dict of networks)")
-        return run_folder.checked_settings(data, device="cpu")
+        return folder_contract.checked_settings(data, device="cpu")
     except Exception as err:     # torch.load of a truncated or forged file raises many kinds
         raise UsageError(f"cannot read policy {path}: {type(err).__name__}: "
                          f"{' '.join(str(err).split())[:300]}") from None

@@ -13,9 +13,9 @@ from pathlib import Path
 import numpy as np
 
 import algos
-from services import run_folder, stats
+from services import folder_contract, stats
 from services.cli import UsageError
-from services.run_folder import read_settings
+from services.folder_contract import read_settings
 
 
 def group_by_algo(run_dirs):
@@ -83,7 +83,7 @@ def summary(run_dirs, top=3.0):
     per_algo = defaultdict(list)
     for algo, dirs in group_by_algo(run_dirs).items():
         for run_dir in dirs:
-            stats = run_stats(run_folder.read_progress(run_dir), top)
+            stats = run_stats(folder_contract.read_progress(run_dir), top)
             per_algo[algo].append(stats)
             print(stats_row(Path(run_dir).name, stats, width))
     for algo, rows in per_algo.items():
@@ -117,7 +117,7 @@ def compare(run_dirs, budget=None, start=None, top=3.0):
     the mean validation return begins (default: a quarter of it).
     Returns each run's values: {run_dir: {"group", "seed", statistic: value}}."""
     members = comparison_groups(run_dirs)
-    groups = {name: [run_folder.read_progress(d) for d in dirs] for name, dirs in members.items()}
+    groups = {name: [folder_contract.read_progress(d) for d in dirs] for name, dirs in members.items()}
     budget = budget or int(min(rows[-1]["step"] for runs in groups.values() for rows in runs))
     start = budget // 4 if start is None else start
     per_run = {name: [stats.run_statistics(rows, budget, start, top) for rows in runs]
@@ -226,4 +226,4 @@ def write_per_seed(path, rows):
     for row in rows.values():
         lines.append(",".join("never" if row.get(c) == math.inf else str(row.get(c, ""))
                               for c in columns))
-    run_folder.write_atomically(path, "\n".join(lines) + "\n")
+    folder_contract.write_atomically(path, "\n".join(lines) + "\n")

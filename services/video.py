@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from services import run_folder
-from algos.run_files import umask
+from services import folder_contract
+from algos.disk import umask
 from envs.camera import LEG_COLOURS
 from services.cli import UsageError
 
@@ -117,7 +117,7 @@ def write(frames, path, fps, speed=1.0):
     gif = io.BytesIO()
     images[0].save(gif, format="GIF", save_all=True, append_images=images[1:], loop=0,
                    duration=max(20, round(1000 / rate / 10) * 10), optimize=False)
-    run_folder.write_atomically(path, gif.getvalue())
+    folder_contract.write_atomically(path, gif.getvalue())
     return len(gif.getvalue())
 
 

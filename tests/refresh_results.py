@@ -20,7 +20,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from services import claims, run_folder
+from services import claims, folder_contract
 from services.policies import GOAL_EPISODES
 from services.summary import compare, compare_goals, group_by_algo, write_per_seed
 from tests import test_results as kept
@@ -67,8 +67,8 @@ def replace_table(path, name, table):
 def land(run):
     """Keep one finished Fig. 5a run, its policy and its rollouts; refuses an unfinished run."""
     run = Path(run)
-    settings = run_folder.read_settings(run)
-    rows = run_folder.read_progress(run)
+    settings = folder_contract.read_settings(run)
+    rows = folder_contract.read_progress(run)
     if not rows or rows[-1]["step"] != settings["config"].total_steps:
         sys.exit(f"{run} has not finished: its last row is at step {rows[-1]['step'] if rows else 0}")
     experiment = run.parent.name

@@ -15,9 +15,10 @@ import numpy as np
 import pytest
 import torch
 
-from algos.run_files import CHECKPOINT, KILL_AT_SAVE, PROGRESS, read_progress_csv
+from algos.faults import KILL_AT_SAVE
+from algos.disk import CHECKPOINT, PROGRESS, read_progress_csv
 from algos.training_run import WALL_CLOCK
-from services.run_folder import CONFIG, check_unlocked
+from services.folder_contract import CONFIG, check_unlocked
 from tests.forked import HUNG_AFTER_S, ROOT
 from tests.test_run_folder import LONG_PENDULUM, TINY_SAC, start_training, train, wait_for
 
@@ -99,10 +100,10 @@ def test_ctrl_c_of_the_driver_stops_every_task_with_a_checkpoint_that_resumes(tm
 
 
 def test_a_ray_task_loads_the_runner_and_no_command_line():
-    # services/cluster.py trains through services/runner.py, as train.py does: no import circle, and a Ray
+    # services/cluster.py trains through services/launch.py, as train.py does: no import circle, and a Ray
     # worker never loads train.py or evaluate.py (their argument parsers, git, rollouts).
     code = ("import sys; from services import numerics; numerics.configure(); "
-            "from services import cluster, runner; "
+            "from services import cluster, launch; "
             "print(sorted(m for m in ('train', 'evaluate') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          check=True).stdout

@@ -16,7 +16,7 @@ import torch
 from algos.config import RATE, check_config, config_from_dict, param
 from algos.core import (AdaBound, ReplayBuffer, grad_norm, make_optimizer, mlp, seed_everything,
                         soft_update, to_env_action)
-from algos.run_files import load_checkpoint, save_checkpoint
+from algos.disk import load_checkpoint, save_checkpoint
 from algos.training_run import DeferredInterrupt, TrainingRun
 from algos import ddpg, sac
 from algos.ddpg import DDPGConfig
@@ -164,7 +164,7 @@ def test_every_run_validates_on_the_same_episodes_whatever_its_seed():
     def returns(seed):
         run = TrainingRun("sac", PointToOrigin, SACConfig(seed=seed, total_steps=40,
                                                           eval_every=40, eval_episodes=2))
-        run.start()
+        run.reset_or_resume()
         ep_ret = 0.0
         with run:
             for t in range(40):

@@ -16,7 +16,7 @@ import pytest
 
 from services.summary import summary
 from services.policies import load_policy, rollout, rollout_env
-from services import run_folder
+from services import folder_contract
 from benchmarks import peer_sb3
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
@@ -47,7 +47,7 @@ def test_every_reported_run_is_kept_complete_and_small(experiment, n_runs):
     for run in runs:
         assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
         config = json.loads((run / "config.json").read_text())["config"]
-        steps = [int(row["step"]) for row in run_folder.read_progress(run)]
+        steps = [int(row["step"]) for row in folder_contract.read_progress(run)]
         assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
                                    config["eval_every"])), run.name
         assert config["eval_episodes"] == 10, run.name
@@ -111,7 +111,7 @@ def test_the_two_sacs_table_is_what_their_progress_files_say():
         out = []
         for run in runs_of(experiment):
             if run.name.startswith(prefix):
-                rows = run_folder.read_progress(run)
+                rows = folder_contract.read_progress(run)
                 out.append((sum(r["eval_return"] >= 2.855 for r in rows),
                             round(rows[-1]["entropy"], 2), round(rows[-1]["q_mean"], 2)))
         return out

@@ -16,7 +16,7 @@ import pytest
 import envs
 from algos.core import episode
 from envs.terrain import BLOCK_LENGTH, SCENARIOS
-from services.run_folder import read_progress
+from services.folder_contract import read_progress
 
 DIAGNOSTICS = Path(__file__).resolve().parents[1] / "docs" / "algorithms" / "diagnostics"
 STEER_SEEDS = range(50_000, 50_020)    # docs/env.md's baseline episodes

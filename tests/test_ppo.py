@@ -5,6 +5,7 @@ import torch
 
 from algos import ppo as ppo_module
 from algos.core import Rollout
+from algos.disk import CheckpointError
 from algos.training_run import WALL_CLOCK
 from algos.ppo import AUTHORS, PPO, PPOConfig, gae, lapan_log_prob, loss_pi, loss_v, train
 from tests.toy_env import PointToOrigin
@@ -136,21 +137,17 @@ def test_a_resume_continues_the_partial_episode_in_the_rollout(tmp_path):
     assert all(torch.equal(resumed[k], whole[k]) for k in Rollout.KEYS)
 
 
-def test_a_resume_from_an_old_checkpoint_ends_the_partial_episode_but_bootstraps_from_it(
-        tmp_path):
-    # A checkpoint written before resumes replayed the episode (no "episode" record): the
-    # resumed run starts a new episode, and GAE must see the old one end.
+def test_a_checkpoint_from_before_exact_resumes_is_refused_by_the_resume_itself(tmp_path):
+    # No "episode" record: there is no episode to replay, so no exact resume; train()
+    # refuses it (the command refuses it earlier, tests/test_run_folder.py).
     train(PointToOrigin, PPOConfig(total_steps=290, eval_every=290, epochs=2), run_dir=tmp_path)
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=True)
     for key in ("episode", "window", "action_space"):
         del state[key]
     torch.save(state, tmp_path / "checkpoint.pt")
-    train(PointToOrigin, PPOConfig(total_steps=300, eval_every=300, epochs=2), run_dir=tmp_path,
-          resume=True)
-    rollout = torch.load(tmp_path / "checkpoint.pt", weights_only=True)["rollout"]
-    assert rollout["n"] == 44
-    assert rollout["ended"][33] == 1.0 and rollout["terminated"][33] == 0.0
-    assert rollout["ended"][32] == 0.0
+    with pytest.raises(CheckpointError, match="written before resumes were exact"):
+        train(PointToOrigin, PPOConfig(total_steps=300, eval_every=300, epochs=2),
+              run_dir=tmp_path, resume=True)
 
 
 def one_update(**options):

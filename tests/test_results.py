@@ -20,7 +20,7 @@ from scipy import stats as scipy_stats
 
 from services.summary import compare, compare_goals, comparison, group_by_algo, group_by_setting
 from services.policies import GOAL_EPISODES, load_policy, rollout, rollout_env
-from services import claims, run_folder, stats
+from services import claims, folder_contract, stats
 
 RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 REPORT = RESULTS.parent / "results.md"
@@ -37,7 +37,7 @@ def test_every_finished_rerun_run_is_portable_complete_and_fig5as_have_their_pol
     assert settings["numerics"]["mode"] == "portable"
     assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
     config = settings["config"]
-    steps = [int(row["step"]) for row in run_folder.read_progress(run)]
+    steps = [int(row["step"]) for row in folder_contract.read_progress(run)]
     assert steps == list(range(config["eval_every"], config["total_steps"] + 1,
                                config["eval_every"]))
     assert config["eval_episodes"] == 10
@@ -86,9 +86,9 @@ def sources(experiment, form):
         return fig5a
     swept = sorted((RERUN / f"{experiment}{form}").iterdir())
     # The setting Fig. 5a shares (1/α = 150, Adam): its runs of the seeds the others have.
-    seeds = {run_folder.read_settings(run)["config"].seed for run in swept}
+    seeds = {folder_contract.read_settings(run)["config"].seed for run in swept}
     return swept + [run for run in fig5a if run.name.startswith(f"{SWEPT[experiment]}-")
-                    and run_folder.read_settings(run)["config"].seed in seeds]
+                    and folder_contract.read_settings(run)["config"].seed in seeds]
 
 
 def groups_of(experiment, form):
@@ -165,7 +165,7 @@ def per_seed(statistic, runs, budget, start):
         return [k / GOAL_EPISODES[env_id] for k in counts[env_id]]
     if statistic == "distance":
         return list(stats.median_distances(claims.curves(runs, budget))) if len(runs) > 1 else []
-    return [stats.run_statistics(run_folder.read_progress(run), budget, start)[statistic]
+    return [stats.run_statistics(folder_contract.read_progress(run), budget, start)[statistic]
             for run in runs]
 
 
@@ -297,7 +297,7 @@ def wall_time_table():
     range of their runs' wall times (the last row's `time` of each progress.csv)."""
     lines = ["| experiment | group | seeds | wall time per run |", "|---|---|---|---|"]
     for (experiment, label), members in run_groups(RERUN_RUNS).items():
-        times = [run_folder.read_progress(run)[-1]["time"] for _, run, _ in members]
+        times = [folder_contract.read_progress(run)[-1]["time"] for _, run, _ in members]
         low, high = round(min(times)), round(max(times))
         lines.append(f"| {experiment} | {label} | {', '.join(str(m[0]) for m in members)} | "
                      + (f"{low}-{high} s" if low != high else f"{low} s") + " |")

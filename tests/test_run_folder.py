@@ -21,10 +21,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from algos.run_files import (CHECKPOINT, INTERRUPT_AT_SAVE, KILL_AT_SAVE, PROGRESS, ProgressLog,
-                             read_progress_csv, umask)
+from algos.faults import INTERRUPT_AT_SAVE, KILL_AT_SAVE
+from algos.disk import (CHECKPOINT, LAST_TO_RESUME_OLD, PROGRESS, ProgressLog,
+                        read_progress_csv, umask)
 from services.cli import UsageError
-from services.run_folder import check_unlocked, make_folders, remove_orphans
+from services.folder_contract import check_unlocked, make_folders, remove_orphans
 from tests import forked
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -379,20 +380,26 @@ def test_two_outputs_of_one_command_naming_one_file_are_refused(finished, tmp_pa
 OLD_DDPG_RUN = ROOT / "tests" / "data" / "ddpg-before-rename"   # 40 steps of Pendulum-v1
 
 
-def test_a_run_folder_from_before_the_networks_were_renamed_still_resumes(tmp_path):
+def test_a_run_folder_from_before_renames_and_exact_resumes_evaluates_but_is_not_resumed(
+        tmp_path):
     # Its checkpoint names DDPG's networks actor, critic, actor_targ and critic_targ, as the
     # code did before the three algorithms shared one vocabulary (pi, q, pi_targ, q_targ):
-    # DDPG.RENAMED maps them, and the next checkpoint is written with the new names.
+    # DDPG.RENAMED maps them, so it still rolls out. It keeps no record of the episode under
+    # way, which an exact resume replays: a resume is refused before anything is trained,
+    # naming the last version that resumes it (docs/run-folders.md).
     old = torch.load(OLD_DDPG_RUN / CHECKPOINT, weights_only=True)
     assert {"actor", "critic", "actor_targ", "critic_targ"} <= set(old["agent"])
+    assert "episode" not in old
     run_dir = tmp_path / "ddpg-before-rename"
     shutil.copytree(OLD_DDPG_RUN, run_dir)
+    played = forked.run("evaluate.py", run_dir, "--episodes", 1)
+    assert played.returncode == 0 and "mean return" in played.stdout, played.stderr
     result = train("--resume", str(run_dir), "--steps", "60")
-    assert result.returncode == 0, result.stderr
-    assert [int(row["step"]) for row in read_progress_csv(run_dir / PROGRESS)[1]] == [20, 40, 60]
-    new = torch.load(run_dir / CHECKPOINT, weights_only=True)
-    assert new["step"] == 60 and set(new["agent"]) == {"pi", "q", "pi_targ", "q_targ", "pi_opt",
-                                                       "q_opt"}
+    assert result.returncode == 2
+    assert (f"cannot resume {run_dir}: {run_dir / CHECKPOINT} was written before resumes were "
+            "exact") in result.stderr and LAST_TO_RESUME_OLD in result.stderr
+    assert "Traceback" not in result.stderr
+    assert [int(row["step"]) for row in read_progress_csv(run_dir / PROGRESS)[1]] == [20, 40]
 
 
 def without_read_permission():

@@ -14,7 +14,8 @@ import torch
 
 from services import numerics
 from algos import ddpg, ppo, sac
-from algos.run_files import INTERRUPT_AT_STEP, KILL_AT_SAVE, MiB, read_progress_csv
+from algos.faults import INTERRUPT_AT_STEP, KILL_AT_SAVE
+from algos.disk import MiB, read_progress_csv
 from algos.training_run import WALL_CLOCK
 from tests import forked
 from tests.test_run_folder import start_training, train, wait_for
@@ -567,12 +568,12 @@ def test_without_fcntl_a_run_trains_stops_resumes_exactly_and_evaluates(tmp_path
 
 @pytest.mark.posix          # Windows' code path, taken on POSIX (tests/as_windows.py)
 def test_without_fcntl_msvcrts_lock_keeps_a_second_process_out(tmp_path, monkeypatch):
-    from services import run_folder
+    from services import folder_contract
     from tests import as_windows as windows
-    monkeypatch.setattr(run_folder, "fcntl", None)
-    monkeypatch.setattr(run_folder, "msvcrt", windows, raising=False)
-    check = f"from services import run_folder; run_folder.check_unlocked({str(tmp_path)!r})"
-    with run_folder.locked(tmp_path):
+    monkeypatch.setattr(folder_contract, "fcntl", None)
+    monkeypatch.setattr(folder_contract, "msvcrt", windows, raising=False)
+    check = f"from services import folder_contract; folder_contract.check_unlocked({str(tmp_path)!r})"
+    with folder_contract.locked(tmp_path):
         held = as_windows("-c", check)
         assert held.returncode != 0 and "is being trained by process" in held.stderr
     assert as_windows("-c", check).returncode == 0          # given back when the file closed
@@ -581,7 +582,7 @@ def test_without_fcntl_msvcrts_lock_keeps_a_second_process_out(tmp_path, monkeyp
 @pytest.mark.posix          # Windows' code path, taken on POSIX (tests/as_windows.py)
 def test_without_o_nofollow_a_lock_that_is_a_link_is_refused_before_it_is_opened(tmp_path,
                                                                                   monkeypatch):
-    from services import run_folder
+    from services import folder_contract
     from services.cli import UsageError
     monkeypatch.delattr(os, "O_NOFOLLOW")
     mine = tmp_path / "mine.txt"
@@ -589,7 +590,7 @@ def test_without_o_nofollow_a_lock_that_is_a_link_is_refused_before_it_is_opened
     (tmp_path / "run").mkdir()
     (tmp_path / "run" / ".lock").symlink_to(mine)
     with pytest.raises(UsageError, match="is a link"):
-        run_folder.check_unlocked(tmp_path / "run")
+        folder_contract.check_unlocked(tmp_path / "run")
     assert mine.read_text() == "a file of the reader's"
 
 

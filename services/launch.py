@@ -1,6 +1,6 @@
-"""Training runs into run folders, for the command lines and the Ray backend alike: `run`
-trains one run into its locked folder and returns an exit status, `run_many` runs several
-in worker processes on this machine, `Progress` is the line each prints. train.py (the
+"""Launching training runs into run folders, for the command lines and the Ray backend
+alike: `run` trains one run into its locked folder and returns an exit status, `run_many`
+runs several in worker processes on this machine, `Progress` is the line each prints. train.py (the
 command line) and services/cluster.py (Ray tasks) both call these; neither imports the other.
 """
 import multiprocessing
@@ -20,13 +20,13 @@ import torch
 import envs  # noqa: F401  (registers the Laelaps env ids)
 from envs import baselines
 from services import plots
-from services import run_folder
+from services import folder_contract
 from algos import ALGOS
 from algos.core import Diverged
-from algos.run_files import CHECKPOINT, PROGRESS, CheckpointError, ProgressLog, load_checkpoint
+from algos.disk import CHECKPOINT, PROGRESS, CheckpointError, ProgressLog, load_checkpoint
 from algos.training_run import STOP_SIGNALS
 from services.cli import UsageError
-from services.run_folder import LEARNING_CURVE
+from services.folder_contract import LEARNING_CURVE
 
 
 # --- Progress on the terminal ---------------------------------------------------------------------
@@ -85,8 +85,8 @@ def run(algo, env_id, cfg, run_dir, resume, interactive, tensorboard=False, hook
     train_fn = ALGOS[algo].train
     run_dir = Path(run_dir)
     try:
-        with run_folder.locked(run_dir):
-            run_folder.remove_orphans(run_dir)
+        with folder_contract.locked(run_dir):
+            folder_contract.remove_orphans(run_dir)
             if not resume:
                 # A run whose first checkpoint was never written (killed in its first save)
                 # starts again: the row it may have written is written again.
@@ -124,7 +124,7 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
     finally:
         if writer is not None:
             writer.close()
-        rows = run_folder.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
+        rows = folder_contract.read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
         if rows:
             try:
                 plots.learning_curves({algo: [run_dir]}, run_dir / LEARNING_CURVE,
@@ -146,7 +146,8 @@ def _train(train_fn, algo, env_id, cfg, run_dir, resume, interactive, tensorboar
 def kept_checkpoint(run_dir, algo):
     """What a stopped run has on disk, for its last message."""
     try:
-        return f"the checkpoint of step {load_checkpoint(run_dir / CHECKPOINT, algo)['step']}"
+        step = load_checkpoint(run_dir / CHECKPOINT, algo, peek=True)["step"]
+        return f"the checkpoint of step {step}"
     except (OSError, ValueError):
         return "no checkpoint (a resume starts it at step 0)"
 

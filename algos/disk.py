@@ -1,14 +1,13 @@
 """A training run's files, written so that a kill at any moment leaves them whole and read
 back as untrusted data: progress.csv (one row per validation) and checkpoint.pt (atomic,
 with every random generator's state). algos/training_run.py writes them; the commands read
-them back through services/run_folder.py.
+them back through services/folder_contract.py.
 """
 import csv
 import io
 import math
 import os
 import random
-import signal
 import stat
 import tempfile
 from contextlib import contextmanager
@@ -17,12 +16,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-# The files of a run folder, named here once (services/run_folder.py holds what they promise).
-CONFIG = "config.json"              # every setting; a resume reads its settings from it alone
+from algos import faults
+
+# The two files a training run writes (services/folder_contract.py names the folder's others).
 PROGRESS = "progress.csv"           # one row per validation
 CHECKPOINT = "checkpoint.pt"        # the latest checkpoint
-LEARNING_CURVE = "learning_curve.png"
-LOCK = ".lock"                      # held by the process that trains the run
 
 # --- Reading a run's files back: untrusted data ------------------------------------------------
 MiB = 2 ** 20
@@ -36,20 +34,27 @@ def read_data(path, limit):
     block its reader for ever and a device like /dev/zero never ends, so the kind and the
     size are checked on the opened file, before anything is read. ValueError naming what
     the path holds instead; OSError if it cannot be opened."""
-    # A FIFO opens at once, unread; O_BINARY: Windows would otherwise translate line ends.
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-    with os.fdopen(fd, "rb") as f:
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode):
-            kind = KINDS.get(stat.S_IFMT(info.st_mode), "not a file")
-            raise ValueError(f"{path} is {kind}, not a regular file")
-        if info.st_size > limit:
-            raise ValueError(f"{path} holds {info.st_size:,} bytes, more than such a file "
-                             f"can ({limit:,})")
+    with open_checked(path, limit) as f:
         data = f.read(limit + 1)
     if len(data) > limit:                               # it grew while being read
         raise ValueError(f"{path} holds more than {limit:,} bytes")
     return data
+
+
+def open_checked(path, limit):
+    """`path` opened for reading, once read_data's checks of its kind and size have passed."""
+    # A FIFO opens at once, unread; O_BINARY: Windows would otherwise translate line ends.
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    f = os.fdopen(fd, "rb")
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode) or info.st_size > limit:
+        f.close()
+        if not stat.S_ISREG(info.st_mode):
+            kind = KINDS.get(stat.S_IFMT(info.st_mode), "not a file")
+            raise ValueError(f"{path} is {kind}, not a regular file")
+        raise ValueError(f"{path} holds {info.st_size:,} bytes, more than such a file "
+                         f"can ({limit:,})")
+    return f
 
 
 def umask():
@@ -174,26 +179,15 @@ class ProgressLog:
 
 
 # --- Checkpoints --------------------------------------------------------------------------------
-KILL_AT_SAVE = "LAELAPS_KILL_AT_SAVE"    # tests: the process kills itself at the Nth save
-INTERRUPT_AT_STEP = "LAELAPS_INTERRUPT_AT_STEP"    # tests: a SIGINT to itself after step N
-# tests: at the Nth save, the process sends itself two SIGINTs, the second inside the save
-INTERRUPT_AT_SAVE = "LAELAPS_INTERRUPT_AT_SAVE"
-_saves = 0
-
-
 def save_checkpoint(path, state: dict):
     """Write atomically: a temporary file in the same folder, then a rename over the old one.
 
     A failed write (a full disk) raises OSError and leaves the previous checkpoint whole.
     """
-    global _saves
-    _saves += 1
-    if os.environ.get(KILL_AT_SAVE) == str(_saves):       # a SIGKILL just before this save
-        os.kill(os.getpid(), signal.SIGKILL)
+    faults.save_begins()                       # the tests' hooks (algos/faults.py)
+
     def write(f):
-        if os.environ.get(INTERRUPT_AT_SAVE) == str(_saves):
-            signal.raise_signal(signal.SIGINT)      # as Ctrl-C does, on every system
-            signal.raise_signal(signal.SIGINT)
+        faults.save_writing()
         torch.save(state, f)
 
     try:
@@ -212,14 +206,23 @@ class CheckpointError(ValueError):
 CHECKPOINT_LIMIT = 4096 * MiB      # a buffer of 10M transitions of Laelaps' sizes: 1 GB
 
 
-def load_checkpoint(path, algo):
-    """Load a checkpoint of `algo`; refuses pickled objects (weights_only) and other algorithms."""
+def load_checkpoint(path, algo, peek=False):
+    """Load a checkpoint of `algo`; refuses pickled objects (weights_only) and other algorithms.
+
+    peek: map its tensors from the file instead of reading them (torch.load's mmap), for a
+    look at its few plain fields (step, config) before a resume or after a stop, so that
+    a command reads a long run's gigabytes once, in the resume itself.
+    """
     path = Path(path)
     if not os.path.lexists(path):
         raise FileNotFoundError(f"no checkpoint at {path}")
     try:
-        state = torch.load(io.BytesIO(read_data(path, CHECKPOINT_LIMIT)), map_location="cpu",
-                           weights_only=True)
+        if peek:
+            open_checked(path, CHECKPOINT_LIMIT).close()
+            state = torch.load(path, map_location="cpu", weights_only=True, mmap=True)
+        else:
+            state = torch.load(io.BytesIO(read_data(path, CHECKPOINT_LIMIT)), map_location="cpu",
+                               weights_only=True)
     except Exception as err:             # truncated, corrupt, or holding arbitrary objects
         raise CheckpointError(f"cannot load checkpoint {path}: "
                               + " ".join(str(err).split())[:300]) from err
@@ -227,6 +230,21 @@ def load_checkpoint(path, algo):
         found = state.get("algo") if isinstance(state, dict) else type(state).__name__
         raise CheckpointError(f"checkpoint {path} is from {found!r}, not {algo!r}")
     return state
+
+
+# The last version of this code that resumes a checkpoint from before resumes were exact.
+LAST_TO_RESUME_OLD = "d36b4d5"
+
+
+def check_resumable(state, path):
+    """CheckpointError unless the checkpoint keeps the episode under way, which an exact
+    resume replays (docs/run-folders.md). One written before resumes were exact does not:
+    it still loads for evaluate.py, but is not resumed."""
+    if "episode" not in state:
+        raise CheckpointError(f"{path} was written before resumes were exact (it holds no "
+                              "record of the episode under way), and this version resumes "
+                              "only checkpoints that do: evaluate it as it is, or resume it "
+                              f"with a checkout of {LAST_TO_RESUME_OLD}")
 
 
 def load_states(state, targets):

@@ -1,8 +1,9 @@
-"""A run folder, as train.py writes it and train.py and evaluate.py read it back.
+"""The command-line side of a run folder: what the commands check, lock and plan before
+any work, as train.py writes a folder and train.py and evaluate.py read it back.
 
     RUN/config.json      every setting (the one file a resume reads its settings from)
     RUN/progress.csv     one row per validation, steps strictly increasing
-    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/run_files.py)
+    RUN/checkpoint.pt    the latest checkpoint, replaced atomically (algos/disk.py)
     RUN/learning_curve.png  drawn at the run's end, replaced atomically
     RUN/.lock            held by the process that trains RUN
 
@@ -32,9 +33,14 @@ from services import numerics
 from services.cli import UsageError
 from algos import ALGOS
 from algos.config import config_from_dict
-from algos.run_files import (CHECKPOINT, CONFIG, LEARNING_CURVE, LOCK, PROGRESS, MiB, load_checkpoint,
-                             read_data, read_progress_csv, write_by_rename)
+from algos.disk import (CHECKPOINT, PROGRESS, MiB, check_resumable, load_checkpoint,
+                        read_data, read_progress_csv, write_by_rename)
 
+# The files of a run folder that the commands write, beside the training's own two
+# (algos/disk.py: PROGRESS, CHECKPOINT).
+CONFIG = "config.json"              # every setting; a resume reads its settings from it alone
+LEARNING_CURVE = "learning_curve.png"
+LOCK = ".lock"                      # held by the process that trains the run
 CONFIG_LIMIT = MiB                # train.py writes about 3 kB
 NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
 
@@ -219,7 +225,7 @@ def make_folders(files):
 def write_atomically(path, data):
     """Replace a file by a rename, so that a reader (or a kill) never sees half of it.
     data: text, or bytes (a figure, a video, a policy file). UsageError if it cannot be
-    written (a full disk), with nothing half-written (run_files.write_by_rename)."""
+    written (a full disk), with nothing half-written (disk.write_by_rename)."""
     payload = data if isinstance(data, bytes) else data.encode()
     try:
         write_by_rename(path, lambda f: f.write(payload))
@@ -281,7 +287,10 @@ def resume_job(run_dir, algo, steps):
     started = (run_dir / CHECKPOINT).exists()
     try:
         rows = read_progress(run_dir) if (run_dir / PROGRESS).exists() else []
-        state = load_checkpoint(run_dir / CHECKPOINT, settings["algo"]) if started else {"step": 0}
+        state = (load_checkpoint(run_dir / CHECKPOINT, settings["algo"], peek=True) if started
+                 else {"step": 0})
+        if started:
+            check_resumable(state, run_dir / CHECKPOINT)
         if started and not (isinstance(state.get("step"), int)
                             and same_run(dataclasses.asdict(settings["config"]),
                                                      state.get("config"))):
