@@ -16,6 +16,7 @@
 import gymnasium as gym
 from gymnasium.envs.registration import register
 
+import robot  # noqa: F401   first: it loads PyBullet without the line PyBullet prints
 from envs.laelaps_env import AUTHORS_Y_C_RANGE, LaelapsEnv
 from robot.params import LEG_NAMES
 

@@ -1,6 +1,9 @@
 """The slope-handling env: spaces, action mapping, reward (eq. 4), termination, faults."""
 import itertools
 import re
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -342,3 +345,12 @@ def test_reset_option_start_yaw_sets_the_heading_and_keeps_the_other_draws():
 def test_bad_reset_options_raise_naming_the_problem(flat, options, match):
     with pytest.raises(ValueError, match=match):
         flat.reset(seed=0, options=options)
+
+
+def test_loading_the_env_prints_nothing_not_even_pybullets_build_time():
+    # PyBullet writes "pybullet build time: ..." to stderr as it loads; robot/__init__.py
+    # shuts stderr for that moment, so a command's output is its own.
+    done = subprocess.run([sys.executable, "-c", "import envs, robot.sim"], capture_output=True,
+                          text=True, cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 0, done.stderr
+    assert (done.stdout, done.stderr) == ("", "")
