@@ -33,11 +33,33 @@ def test_gae_by_hand_with_a_termination_and_a_truncation():
     a0 = delta[0] + g * lam * a1
     got = gae(r, v, v_next, terminated, ended, g, lam)
     assert np.allclose(got, [a0, a1, a2, a3, a4]), (
-        f"Â = {got.tolist()}, by hand {[a0, a1, a2, a3, a4]}. Where they differ: at t = 1 "
-        "(terminated) δ must not bootstrap, the world ended; at t = 3 (truncated) δ must "
-        "bootstrap from V(s_4), the episode was only cut short; and no advantage may flow "
-        "back across an episode's end (the (1 − ended) factor), or t = 3 is credited with "
-        "what the next episode's first state earned")
+        f"Â = {got.tolist()}, by hand {[a0, a1, a2, a3, a4]}: "
+        + gae_mistake(got, r, v, v_next, terminated, ended, g, lam))
+
+
+def gae_mistake(got, r, v, v_next, terminated, ended, g, lam):
+    """Which rule of GAE a wrong Â breaks: each mistake's advantages, matched to got."""
+    def advantages(bootstrap, carry):         # δ bootstraps where bootstrap; Â carries where carry
+        delta, adv, running = r + g * v_next * bootstrap - v, np.zeros_like(r), 0.0
+        for t in reversed(range(len(r))):
+            running = delta[t] + g * lam * carry[t] * running
+            adv[t] = running
+        return adv
+    ones = np.ones_like(r)
+    mistakes = {
+        "δ bootstraps at t = 1, where the episode terminated: the world ended there, so "
+        "V(s') must not count (the (1 − terminated) factor)": advantages(ones, 1 - ended),
+        "δ does not bootstrap at t = 3, where the time limit cut the episode short: V of "
+        "its real last observation, v_next[3] = 4.0, still counts (bootstrap on "
+        "(1 − terminated), not (1 − ended))": advantages(1 - ended, 1 - ended),
+        "Â flows back across an episode's end: t = 3 is credited with what the next "
+        "episode earned from t = 4, and t = 1 with t = 2's (the (1 − ended) factor of the "
+        "recursion)": advantages(1 - terminated, ones)}
+    broken = [rule for rule, adv in mistakes.items() if np.allclose(got, adv)]
+    return "; ".join(broken) if broken else (
+        "none of the three rules alone explains it: δ must not bootstrap at a termination, "
+        "must bootstrap at a truncation (from the real last observation), and Â must not "
+        "flow across an episode's end")
 
 
 def clip_gradient(ratio, adv, eps=0.2):
