@@ -325,3 +325,25 @@ def test_the_rerun_page_lists_every_run_still_to_train():
         assert match is None, "unfinished/ is gone: the rerun page still lists runs to train"
     else:
         assert match and match.group(1) == unfinished_table()
+
+
+ALGORITHM_PAGES = sorted((RESULTS.parent / "algorithms").glob("*.md"))
+
+
+@pytest.mark.parametrize("page", ALGORITHM_PAGES, ids=lambda p: p.stem)
+def test_each_algorithm_pages_diagnostics_are_its_kept_runs_first_rows(page):
+    # docs/algorithms/ALGO.md, "Diagnostics from a real run": every cell is the rerun's
+    # seed-0 run's row at that step, to the decimals printed.
+    section = page.read_text().split("## Diagnostics from a real run", 1)[1].split("\n## ", 1)[0]
+    lines = [line for line in section.splitlines() if line.startswith("|")]
+    header = [c.strip() for c in lines[0].strip("|").split("|")]
+    run = RERUN / "fig5a" / f"{page.stem}-Laelaps-Ramp10-v0-s0"
+    assert f"docs/results/rerun/fig5a/{run.name}/progress.csv" in section
+    kept = {int(row["step"]): row for row in folder_contract.read_progress(run)}
+    assert header[0] == "step" and len(lines) > 4
+    for line in lines[2:]:
+        cells = [c.strip().replace("−", "-") for c in line.strip("|").split("|")]
+        row = kept[int(cells[0])]
+        for column, cell in zip(header[1:], cells[1:]):
+            decimals = len(cell.split(".")[1]) if "." in cell else 0
+            assert f"{row[column]:.{decimals}f}" == cell, (page.name, cells[0], column)
