@@ -1,8 +1,8 @@
 """From ellipse centres to motor targets: the planner (eqs. 1-3) and the leg IK, chained.
 
 Within one RL step the action, and so every ellipse centre, is constant. The motor
-targets of all its physics ticks are therefore computed in one vectorised call, about
-80x cheaper per tick than one call per tick (docs/performance.md).
+targets of all its physics ticks are therefore computed in one vectorised call, tens of
+times cheaper per tick than one call per tick (56-98x measured, docs/performance.md).
 """
 import functools
 
