@@ -5,7 +5,6 @@ student's part is a skeleton and they fail (`python -m labs.check N --build` run
 tests/test_lab_exercises.py shows in CI that each fails on the skeleton and passes on
 the answer key's code (docs/labs/answers/).
 """
-import math
 from pathlib import Path
 
 import gymnasium as gym
@@ -83,10 +82,15 @@ def test_your_ramp12_scenario_is_a_12_degree_ramp_two_blocks_long():
     assert "ramp12" in SCENARIOS, "envs/terrain.py: SCENARIOS has no scenario 'ramp12'"
     ramp = SCENARIOS["ramp12"]
     assert ramp.name == "ramp12"
-    top = ramp.profile()[-1]
-    assert top[1] == pytest.approx(2 * BLOCK_LENGTH * math.sin(math.radians(12))), (
-        f"the top of 'ramp12' is {top[1]:.3f} m high: two blocks ({2 * BLOCK_LENGTH} m along "
-        "the slope) at 12 degrees rise 0.634 m")
+    # The whole profile, not its top alone: one block at 24.6° reaches the same height.
+    dx, dz = np.diff(ramp.profile(), axis=0).T
+    angles, lengths = np.degrees(np.arctan2(dz, dx)), np.hypot(dx, dz)
+    assert np.allclose(angles, 12.0), (
+        f"'ramp12' rises at {np.round(angles, 1).tolist()} degrees: a 12 degree ramp rises at "
+        "12 degrees from its foot to its top")
+    assert lengths.sum() == pytest.approx(2 * BLOCK_LENGTH), (
+        f"'ramp12' is {lengths.sum():.3f} m long along the slope: two blocks are "
+        f"{2 * BLOCK_LENGTH:.3f} m, as the training ramp's")
 
 
 @pytest.mark.lab8

@@ -51,7 +51,7 @@ def fast(command, cwd):
         command = re.sub(pattern, replacement, command)
     words = []
     for word in shlex.split(command)[1:]:
-        if word in ("train.py", "evaluate.py", "figures.py") or word.startswith("tests/"):
+        if word in ("train.py", "evaluate.py", "figures.py") or word.startswith(("tests/", "docs/")):
             word = str(ROOT / word)              # the commands run in a scratch folder
         words += sorted(glob.glob(word, root_dir=cwd)) or [word] if "*" in word else [word]
     if words[:2] == ["-m", "pytest"]:

@@ -347,3 +347,25 @@ def test_each_algorithm_pages_diagnostics_are_its_kept_runs_first_rows(page):
         for column, cell in zip(header[1:], cells[1:]):
             decimals = len(cell.split(".")[1]) if "." in cell else 0
             assert f"{row[column]:.{decimals}f}" == cell, (page.name, cells[0], column)
+
+
+LAB8 = RESULTS.parent / "labs" / "08-generalization.md"
+LAB8_POLICIES = {"PPO, paper's equations, seed 2": "ppo-s2",
+                 "DDPG, authors' code, seed 0": "ddpg-authors-s0"}
+
+
+def rollout_summaries(text):
+    """{env id: "k of n, mean return"} of a rollouts file, as lab 8's table prints them."""
+    return {env_id: f"{k} of {n}, {mean}" for env_id, n, mean, k in re.findall(
+        r"^(Laelaps-\S+): (\d+) episode\(s\)\n.*?^mean return (\S+); reached the goal (\d+)/",
+        text, re.S | re.M)}
+
+
+def test_lab_8s_rows_of_the_studys_policies_are_their_kept_rollouts():
+    rows = {cells[0]: cells[1:] for line in LAB8.read_text().splitlines()
+            if line.startswith("| ") and (cells := [c.strip() for c in line.strip("|").split("|")])}
+    for label, name in LAB8_POLICIES.items():
+        kept = rollout_summaries((RERUN / "rollouts" / f"{name}.txt").read_text())
+        assert rows[label] == [kept["Laelaps-Ramp10-v0"], kept["Laelaps-VaryingRamp-v0"],
+                               kept["Laelaps-LongRamp-v0"]], label
+        assert f"docs/results/rerun/policies/{name}.pt" in LAB8.read_text()
