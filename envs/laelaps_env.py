@@ -81,6 +81,7 @@ DROP_TIME = 0.01
 # (in the authors' set-up the spawn and the planner's clock are separate ROS nodes).
 INIT_YAW_NOISE, INIT_Y_NOISE, INIT_X_NOISE = 0.1, 0.05, 0.01
 OBS_LIMIT = np.array([np.pi] * 3 + [100.0] * 3, dtype=np.float32)
+GOAL_MARK_HEIGHT = 0.4   # m: the goal line a video draws, from the ground up [chosen here]
 
 
 # Middle and half-width of each centre coordinate's range: x_c = mid + half · a.
@@ -250,12 +251,18 @@ class LaelapsEnv(gym.Env):
     def frame(self):
         """The current frame and what an overlay draws on it: {"rgb", "t" (s of simulated
         time), "rpy" (rad), "centres_px" (4, 2): the pixels (column, row) of the four
-        ellipse centres, legs LF, RF, LH, RH}."""
+        ellipse centres, legs LF, RF, LH, RH; "goal_px" (2, 2): of the goal line's foot on
+        the ground and of a point GOAL_MARK_HEIGHT above it, on the start's centre line}."""
         base, orn = self.robot.base_pose()
         rgb, (view, proj) = cameras.image(self.camera, base, self.frame_size, self.robot.client)
+        x_goal = float(self.com_start[0]) + self.goal_distance
+        ground = self.scenario.height(x_goal)
+        goal = [(x_goal, self.com_start[1], ground), (x_goal, self.com_start[1],
+                                                      ground + GOAL_MARK_HEIGHT)]
         return {"rgb": rgb, "t": self.robot.t, "rpy": self.robot.rpy(),
                 "centres_px": cameras.project(self.centres_world(base, orn), view, proj,
-                                              self.frame_size)}
+                                              self.frame_size),
+                "goal_px": cameras.project(goal, view, proj, self.frame_size)}
 
     def _show_centres(self):
         """The four ellipse centres as points in the PyBullet window (colours: LF red, RF

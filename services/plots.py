@@ -97,7 +97,9 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
     for (label, value), style in zip((levels or {}).items(), ("-.", (0, (1, 3)), "--")):
         ax.axhline(value, color="0.3", linestyle=style, linewidth=1, label=label)
     if all(len(run_dirs) == 1 for run_dirs in groups.values()):     # no mean, no band
-        title += " (one run)" if len(groups) == 1 else " (one run each)"
+        # One seed's curve, one validation above a line: chance can do that. The title says so.
+        title += (" (one run: learning shows over most validations, across seeds)"
+                  if len(groups) == 1 else " (one run each)")
     else:
         title += f" (mean; band: {BANDS[band]})"
     _finish(fig, ax, "env steps", "validation return", title, path)

@@ -3,9 +3,10 @@ them, one policy or two side by side, written as a GIF (always) or an MP4 (with
 imageio-ffmpeg). Used by `evaluate.py --video`.
 
 A frame comes from LaelapsEnv.frame() (or a step's info["frames"]): the image, the
-simulated time, roll/pitch/yaw and the pixels of the four ellipse centres. `annotate`
-draws on it: one marker per leg at its ellipse centre, the step, the return so far,
-roll/pitch/yaw, and the policy's name.
+simulated time, roll/pitch/yaw and the pixels of the four ellipse centres and of the
+goal line. `annotate` draws on it: one marker per leg at its ellipse centre, the goal
+line (where the CoM counts as at the top: in view once the robot nears it), the step, the
+return so far, roll/pitch/yaw, and the policy's name.
 """
 import importlib.util
 import io
@@ -24,6 +25,7 @@ from services.cli import UsageError
 FORMATS = (".gif", ".mp4")
 MP4_PACKAGE = "imageio-ffmpeg"
 MARKER = 5                       # px, the radius of a centre's marker
+GOAL_COLOUR = (148, 0, 211)      # violet: no leg's colour, and seen over sky, floor and ramp
 
 
 def check_path(path):
@@ -41,6 +43,10 @@ def annotate(frame, step, ret, label=None, speed=1.0):
     return so far, roll/pitch/yaw, and `label` (the policy); "0.5x" when slowed down."""
     image = Image.fromarray(frame["rgb"])
     draw = ImageDraw.Draw(image)
+    if "goal_px" in frame:                 # the goal line, where the CoM counts as at the top
+        (col, row), (_, top) = frame["goal_px"]
+        draw.line([(col, row), (col, top)], fill=GOAL_COLOUR, width=3)
+        draw.text((col + 4, top), "goal", fill=GOAL_COLOUR)
     for (col, row), colour in zip(frame["centres_px"], LEG_COLOURS):
         draw.ellipse([col - MARKER, row - MARKER, col + MARKER, row + MARKER],
                      outline=colour, width=2)
@@ -53,7 +59,7 @@ def annotate(frame, step, ret, label=None, speed=1.0):
         lines.append(f"{speed:g}x speed")
     _text(draw, (8, 6), "\n".join(lines))
     _text(draw, (8, image.height - 18), "circles: ellipse centres, LF red, RF blue, LH orange, "
-                                        "RH green")
+                                        "RH green; violet line: the goal")
     return image
 
 

@@ -68,7 +68,8 @@ def test_a_runs_own_curve_shows_the_baselines_and_says_it_is_one_run(tmp_path, m
     monkeypatch.setattr(plots, "_finish", finish)
     plots.learning_curves({"sac": [run]}, tmp_path / "f.png", title="sac, seed 0",
                           levels=baselines.validation_levels("Laelaps-Ramp10-v0", 10))
-    assert drawn["title"] == "sac, seed 0 (one run)"
+    assert drawn["title"] == ("sac, seed 0 (one run: learning shows over most validations, "
+                              "across seeds)")
     assert set(baselines.VALIDATION_LEVELS) <= drawn["lines"]
     assert matplotlib.image.imread(tmp_path / "f.png").shape[2] in (3, 4)
     assert baselines.validation_levels("Pendulum-v1", 10) == {}

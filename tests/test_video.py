@@ -74,6 +74,10 @@ def test_the_side_camera_looks_at_the_trunk_and_projects_points_where_they_are()
     # The ellipse centres lie below the hips, in the image too (rows count downwards).
     frame = env.unwrapped.frame()
     assert np.all(frame["centres_px"][:, 1] > row)
+    # The goal line stands ahead, to the right of the trunk (out of view at the start,
+    # 3.2 m ahead), its top above its foot.
+    (goal_col, foot), (_, top) = frame["goal_px"]
+    assert goal_col > col + 100 and top < foot
     env.close()
 
 
@@ -86,6 +90,10 @@ def test_the_overlay_draws_each_leg_s_centre_and_the_numbers():
         ring = image[int(row), int(col) - video.MARKER: int(col) + video.MARKER + 1]
         assert any(tuple(px) == colour for px in ring)
     assert (image[:50, :300] < 128).any()            # the text, at the top left
+    # The goal line, from its foot up, in its own colour.
+    frame["goal_px"] = np.array([[500.0, 300], [500, 150]])
+    image = np.asarray(video.annotate(frame, step=2, ret=0.5))
+    assert all(tuple(image[row, 500]) == video.GOAL_COLOUR for row in (160, 220, 290))
 
 
 def test_a_step_that_ends_before_its_first_frame_adds_its_reward_and_no_frame():
