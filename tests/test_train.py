@@ -168,19 +168,22 @@ def test_a_full_disk_then_resume_gives_the_run_that_never_stopped(tmp_path, unin
     np.testing.assert_equal(rows(run), rows(uninterrupted["sac"][0]))
 
 
-def test_a_checkpoint_from_before_exact_resumes_resumes_as_then_and_says_so(tmp_path):
-    # Its checkpoint holds no episode record, OU state or statistics since the last row.
+def test_a_checkpoint_from_before_exact_resumes_is_refused_and_its_folder_left_as_it_was(
+        tmp_path):
+    # Its checkpoint holds no episode record, OU state or statistics since the last row:
+    # no exact resume is possible, so none is tried (docs/run-folders.md says why).
     run = tmp_path / "run"
     assert train(*VARIANTS["ddpg"], *EVERY_10, "--steps", 20, "--out", run).returncode == 0
     state = torch.load(run / "checkpoint.pt", weights_only=True)
     for key in ("episode", "window", "action_space", "noise"):
         del state[key]
     torch.save(state, run / "checkpoint.pt")
+    before = {path.name: path.read_bytes() for path in run.iterdir()}
     resumed = train("--resume", run, "--steps", 30)
-    assert resumed.returncode == 0, resumed.stderr
-    assert "a new episode starts at step 20, and the rows from here on may differ" \
-        in resumed.stderr
-    assert steps_logged(run) == [10, 20, 30]
+    assert resumed.returncode == 2
+    assert resumed.stderr.strip().splitlines()[-1].startswith(f"error: cannot resume {run}: ")
+    assert "was written before resumes were exact" in resumed.stderr
+    assert {path.name: path.read_bytes() for path in run.iterdir()} == before
 
 
 def test_several_seeds_run_in_parallel_each_in_its_own_folder(tmp_path):
