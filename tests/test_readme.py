@@ -65,3 +65,11 @@ def test_every_documented_command_is_one_its_script_takes():
             if exit.code:
                 wrong.append(f"{page}: python {script}.py {' '.join(words)}")
     assert not wrong, "commands the scripts refuse:\n" + "\n".join(wrong)
+
+
+def test_the_python_check_runs_the_readmes_install_and_test_commands():
+    # benchmarks/check_pythons.py runs, in a fresh venv per Python, what CI runs here.
+    from benchmarks import check_pythons
+    install, test = check_pythons.quickstart()
+    assert f"{install} && {test}" in (ROOT / ".ci" / "run").read_text().splitlines()
+    assert install.startswith("pip install ") and "pytest" in test
