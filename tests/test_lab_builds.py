@@ -17,7 +17,8 @@ from algos.core import episode
 from envs.terrain import BLOCK_LENGTH, SCENARIOS
 from services.folder_contract import read_progress
 
-DIAGNOSTICS = Path(__file__).resolve().parents[1] / "docs" / "algorithms" / "diagnostics"
+# The rerun's seed-0 runs of Fig. 5a, whose first rows docs/algorithms/*.md quote.
+DIAGNOSTICS = Path(__file__).resolve().parents[1] / "docs" / "results" / "rerun" / "fig5a"
 STEER_SEEDS = range(50_000, 50_020)    # docs/env.md's baseline episodes
 STEER_GOALS = 15      # neutral: 11 of 20; the best searched constant (docs/env.md) 13; hand-made 18
 
