@@ -56,6 +56,13 @@ AUTHORS_DDPG = {"authors' DDPG (their figure, 0.2 rad ramp)":
 SAC_CLAIM = {"paper: SAC at the top after 8K steps": 8000}
 
 
+def baseline_levels(settings):
+    """The neutral action's and the hand-made feedback's levels, if every run of
+    `settings` validates on their episodes: the lines any learning curve is read against."""
+    levels = [baselines.validation_levels(s["env"], s["config"].eval_episodes) for s in settings]
+    return levels[0] if all(levels) else {}
+
+
 def fig5a_references(run_dirs, budget=None):
     """What Fig. 5a draws beside these runs: the references that concern their algorithms
     and steps (up to budget), and the baselines' levels if every run validates on their
@@ -64,10 +71,14 @@ def fig5a_references(run_dirs, budget=None):
     algorithms = {s["algo"] for s in settings}
     last = max(folder_contract.read_progress(run_dir)[-1]["step"] for run_dir in run_dirs)
     last = min(last, budget or last)
-    levels = [baselines.validation_levels(s["env"], s["config"].eval_episodes) for s in settings]
     return {"references": AUTHORS_DDPG if "ddpg" in algorithms else {},
             "marks": SAC_CLAIM if "sac" in algorithms and last >= 8000 else {},
-            "levels": levels[0] if all(levels) else {}}
+            "levels": baseline_levels(settings)}
+
+
+def fig4_references(run_dirs, budget=None):
+    """What Fig. 4 draws beside its settings' curves: the baselines' levels, as Fig. 5a."""
+    return {"levels": baseline_levels([read_settings(run_dir) for run_dir in run_dirs])}
 
 
 # --- Figs. 5b and 6 and the goal rates: rollouts of the final policies ------------------
@@ -250,7 +261,7 @@ def draw(args):
         write_per_seed(args.csv, per_seed)
         print(f"wrote {args.csv}")
     for path, groups, extra in ((args.fig5a, group_by_algo, fig5a_references),
-                                (args.fig4, group_by_setting, lambda runs, budget: {})):
+                                (args.fig4, group_by_setting, fig4_references)):
         if path:
             try:
                 plots.learning_curves(groups(args.runs), path, band=args.band or "range",

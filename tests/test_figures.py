@@ -108,6 +108,16 @@ def test_a_budget_cuts_the_drawn_curves_to_their_first_steps(runs):
     assert steps == [10] and len(returns) == 1
 
 
+def test_fig4_draws_the_baselines_lines_as_fig5a_does():
+    # Lab 5's and lab 6's curves are read against the neutral action, so --fig4 draws it
+    # (and the hand-made feedback) where the runs validate on their episodes.
+    from envs import baselines
+    runs = sorted((Path(__file__).resolve().parents[1] / "docs" / "results" / "rerun"
+                   / "fig4a").glob("*-s0-*"))
+    assert len(runs) == 4
+    assert figures.fig4_references(runs)["levels"] == baselines.VALIDATION_LEVELS
+
+
 def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
     a500 = fake_run(tmp_path / "a", inv_alpha=500.0)
     a15 = fake_run(tmp_path / "b", inv_alpha=15.0)
