@@ -17,6 +17,8 @@ import os
 import pytest
 import torch
 
+from tests.system import AS_SYSTEM, POSIX
+
 torch.set_num_threads(1)
 AS_MACHINE = "LAELAPS_TESTS_AS_MACHINE"
 
@@ -46,7 +48,6 @@ def pytest_collection_modifyitems(items):
     # Killing a process or signalling another one as POSIX does, a file-size limit, fcntl's
     # locks: on Windows os.kill ends a process at once whatever the signal, and SIGKILL,
     # SIGXFSZ, setrlimit and fcntl do not exist.
-    from tests.forked import AS_SYSTEM, POSIX     # already imported by the files collected
     if not POSIX:
         skip = pytest.mark.skip(reason=f"needs POSIX, which this system is not (os.name "
                                        f"{os.name!r}, {AS_SYSTEM}="

@@ -25,6 +25,7 @@ import torch._dynamo       # noqa: F401 (imported for the forks)
 import evaluate
 import figures
 from services import numerics
+from tests.system import POSIX
 import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,11 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 # 360 s to the end (its kill-and-retry test).
 HUNG_AFTER_S = 600
 SCRIPTS = {"train.py": train, "evaluate.py": evaluate, "figures.py": figures}
-# Where the system has no fork server (Windows), each command runs in an interpreter of its
-# own instead (Interpreted): slower, the same results. LAELAPS_TESTS_AS_SYSTEM=windows takes
-# that path here too, and skips what needs POSIX signals (tests/conftest.py).
-AS_SYSTEM = "LAELAPS_TESTS_AS_SYSTEM"
-POSIX = os.name == "posix" and os.environ.get(AS_SYSTEM, "").lower() != "windows"
+# Where the system has no fork server (Windows; tests/system.py), each command runs in an
+# interpreter of its own instead (Interpreted): slower, the same results.
 FORKS = POSIX and "forkserver" in multiprocessing.get_all_start_methods()
 if FORKS:
     _SERVER = multiprocessing.get_context("forkserver")

@@ -18,6 +18,7 @@ from algos.faults import INTERRUPT_AT_STEP, KILL_AT_SAVE
 from algos.disk import MiB, read_progress_csv
 from algos.training_run import WALL_CLOCK
 from tests import forked
+from tests.system import AS_SYSTEM
 from tests.test_run_folder import start_training, train, wait_for
 from train import main as train_main, parser, plan
 
@@ -607,7 +608,7 @@ def test_where_posix_is_missing_its_tests_skip_and_say_why_and_commands_run_unfo
                            "tests/test_evaluate.py::test_neutral_policy_baseline_reaches_the_goal_on_"
                            "flat_ground"],
                           cwd=ROOT, text=True, capture_output=True, timeout=forked.HUNG_AFTER_S,
-                          env={**os.environ, forked.AS_SYSTEM: "windows"})
+                          env={**os.environ, AS_SYSTEM: "windows"})
     assert done.returncode == 0, done.stdout[-2000:]
     assert "1 passed, 1 skipped" in done.stdout
     assert "needs POSIX, which this system is not" in done.stdout
