@@ -31,7 +31,7 @@ import numpy as np
 import envs
 from algos import variant_label
 from envs import baselines
-from services import claims, plots, folder_contract
+from services import claims, folder_contract, plots
 from services.cli import (UsageError, as_command, check_episode_options, env_for, is_laelaps,
                           stoppable)
 from services.policies import (GOAL_EPISODES, goals, is_policy_file, load_policy,

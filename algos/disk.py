@@ -44,16 +44,19 @@ def read_data(path, limit):
 def open_checked(path, limit):
     """`path` opened for reading, once read_data's checks of its kind and size have passed."""
     # A FIFO opens at once, unread; O_BINARY: Windows would otherwise translate line ends.
-    fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-    f = os.fdopen(fd, "rb")
-    info = os.fstat(fd)
-    if not stat.S_ISREG(info.st_mode) or info.st_size > limit:
-        f.close()
+    f = os.fdopen(os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0)
+                          | getattr(os, "O_BINARY", 0)), "rb")
+    try:
+        info = os.fstat(f.fileno())
         if not stat.S_ISREG(info.st_mode):
             kind = KINDS.get(stat.S_IFMT(info.st_mode), "not a file")
             raise ValueError(f"{path} is {kind}, not a regular file")
-        raise ValueError(f"{path} holds {info.st_size:,} bytes, more than such a file "
-                         f"can ({limit:,})")
+        if info.st_size > limit:
+            raise ValueError(f"{path} holds {info.st_size:,} bytes, more than such a file "
+                             f"can ({limit:,})")
+    except BaseException:
+        f.close()
+        raise
     return f
 
 

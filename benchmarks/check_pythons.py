@@ -13,7 +13,6 @@ Usage, from the repository root:
                                        [--no-tests] [--work DIR]
 """
 import argparse
-import csv
 import re
 import shutil
 import subprocess
@@ -22,9 +21,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from algos.disk import read_progress_csv
+from algos.training_run import WALL_CLOCK
+
 ROOT = Path(__file__).resolve().parents[1]
 PYTHONS = ("python3.10", "python3.11", "python3.12", "python3.13")   # README, "Which systems"
-WALL_CLOCK = ("steps_per_s", "updates_per_s", "time")    # algos/training_run.py's
 
 
 def quickstart():
@@ -46,8 +47,9 @@ def timed(command, cwd, env_bin, log):
 
 
 def progress_rows(path):
-    with open(path) as f:
-        return [{k: v for k, v in row.items() if k not in WALL_CLOCK} for row in csv.DictReader(f)]
+    """The rows of a progress.csv, every column but the wall clock's."""
+    return [{k: v for k, v in row.items() if k not in WALL_CLOCK}
+            for row in read_progress_csv(path)[1]]
 
 
 def short_run(cwd, env_bin, steps, out, log):

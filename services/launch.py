@@ -1,7 +1,8 @@
 """Launching training runs into run folders, for the command lines and the Ray backend
 alike: `run` trains one run into its locked folder and returns an exit status, `run_many`
-runs several in worker processes on this machine, `Progress` is the line each prints. train.py (the
-command line) and services/cluster.py (Ray tasks) both call these; neither imports the other.
+runs several in worker processes on this machine, `Progress` is the line each prints.
+train.py (the command line) and services/cluster.py (Ray tasks) both call these; neither
+imports the other.
 """
 import multiprocessing
 import os
