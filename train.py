@@ -20,9 +20,7 @@ import importlib.util
 import itertools
 import json
 import os
-import subprocess
 import sys
-from importlib.metadata import version
 from pathlib import Path
 
 from services import numerics
@@ -99,16 +97,8 @@ def check_env_id(env_id):
 
 def run_settings(algo, env_id, cfg):
     """Everything config.json records, so that a run can be read and repeated."""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = "unknown"
     return {"algo": algo, "env": env_id, "config": dataclasses.asdict(cfg),
-            "versions": {name: version(name) for name in ("torch", "pybullet", "gymnasium", "numpy")},
-            "numerics": numerics.record(),
-            "python": sys.version.split()[0], "git_commit": commit,
-            "command": " ".join(sys.argv)}
+            **folder_contract.provenance()}
 
 
 # --- Command line ----------------------------------------------------------------------------------

@@ -4,8 +4,9 @@ What a user would pick instead of algos/. Each run uses the paper's sizes and bu
 where SB3 can express them, read from this repository's configs (algos/*.py), and is
 validated exactly as ours are: every eval_every env steps, eval_episodes deterministic
 episodes on the episode seeds VALIDATION_SEED + k (algos/core.validate). Each run
-writes RUN/progress.csv (step, eval_return, eval_length, time), which services/plots.py and the
-summary below read as they read ours.
+writes RUN/config.json (what ran, the packages' versions, SB3's among them, the numerics,
+the commit and the command) and RUN/progress.csv (step, eval_return, eval_length, time),
+which services/plots.py and the summary below read as they read ours.
 
 Where SB3 differs from the paper, SB3's own way is kept, because that is what its user gets:
   - SAC: no state-value network (the 2018 soft Q and V of the paper), one learning rate
@@ -14,11 +15,14 @@ Where SB3 differs from the paper, SB3's own way is kept, because that is what it
   - DDPG: one learning rate (SB3's default 1e-3, the paper's critic rate; its actor has
     1e-4);
   - PPO: SB3 clips each gradient step's norm at 0.5 (ours: off).
+Beside them, --algo sac-default is SB3's own SAC with only the paper's network sizes and
+budget: two critics, ent_coef="auto" (α tuned to a target entropy), SB3's learning rate,
+buffer and batch, what a user who picks SB3 gets.
 
 Optional dependency: pip install stable-baselines3 (2.9.2 was used; docs/results/earlier.md).
 
 Usage, from the repository root:
-    python -m benchmarks.peer_sb3 [--algo sac ddpg ppo] [--seeds 0] [--workers 2]
+    python -m benchmarks.peer_sb3 [--algo sac ddpg ppo sac-default] [--seeds 0] [--workers 2]
                                   [--out runs/peer-sb3] [--ours runs/fig5a] [--png peer.png]
     python -m benchmarks.peer_sb3 --redraw --out docs/results/runs/peer-sb3 \
                                   --ours docs/results/runs/fig5a --png peer-sb3.png
@@ -26,6 +30,7 @@ With --redraw nothing is trained: the summary and the figure come from the runs 
 """
 import argparse
 import csv
+import json
 import os
 import time
 from multiprocessing import get_context
@@ -44,7 +49,8 @@ from algos.ppo import PPOConfig
 from algos.sac import SACConfig
 
 ENV_ID = "Laelaps-Ramp10-v0"
-CONFIGS = {"sac": SACConfig(), "ddpg": DDPGConfig(), "ppo": PPOConfig()}
+CONFIGS = {"sac": SACConfig(), "ddpg": DDPGConfig(), "ppo": PPOConfig(),
+           "sac-default": SACConfig()}      # SB3's own SAC: only sizes and budget are ours
 
 
 def model(algo, env, seed):
@@ -65,11 +71,21 @@ def model(algo, env, seed):
     if algo == "sac":
         return sb3.SAC("MlpPolicy", env, ent_coef=1.0 / cfg.inv_alpha,
                        policy_kwargs={"net_arch": list(cfg.hidden), "n_critics": 1}, **off_policy)
+    if algo == "sac-default":        # two critics, ent_coef="auto", SB3's learning rate
+        return sb3.SAC("MlpPolicy", env, policy_kwargs={"net_arch": list(cfg.hidden)}, seed=seed)
     n = env.action_space.shape[0]
     noise = OrnsteinUhlenbeckActionNoise(np.full(n, cfg.ou_mu), np.full(n, cfg.ou_sigma),
                                          theta=cfg.ou_theta, dt=cfg.ou_dt)
     return sb3.DDPG("MlpPolicy", env, action_noise=noise,
                     policy_kwargs={"net_arch": list(cfg.hidden)}, **off_policy)
+
+
+def settings(algo, seed, steps):
+    """A peer run's config.json: what ran (SB3's version among the packages), and where."""
+    return {"peer": "stable-baselines3", "algo": algo, "env": ENV_ID, "seed": seed,
+            "total_steps": steps, "eval_every": CONFIGS[algo].eval_every,
+            "eval_episodes": CONFIGS[algo].eval_episodes,
+            **folder_contract.provenance((*folder_contract.PACKAGES, "stable-baselines3"))}
 
 
 def train_one(task):
@@ -95,6 +111,8 @@ def train_one(task):
                 log.flush()
             return True
 
+    folder_contract.write_atomically(run_dir / folder_contract.CONFIG,
+                                     json.dumps(settings(algo, seed, steps), indent=2) + "\n")
     with open(run_dir / "progress.csv", "w", newline="") as log:
         writer = csv.writer(log)
         writer.writerow(["step", "eval_return", "eval_length", "time"])

@@ -18,8 +18,10 @@ import json
 import os
 import socket
 import stat
+import subprocess
 import sys
 from contextlib import contextmanager
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 try:                                  # POSIX: Linux, macOS
@@ -43,6 +45,28 @@ LEARNING_CURVE = "learning_curve.png"
 LOCK = ".lock"                      # held by the process that trains the run
 CONFIG_LIMIT = MiB                # train.py writes about 3 kB
 NAME_MAX = 255                    # bytes in one file name, on Linux and macOS file systems
+
+
+PACKAGES = ("torch", "pybullet", "gymnasium", "numpy")   # whose versions config.json records
+
+
+def provenance(packages=PACKAGES):
+    """What config.json records of where a run's numbers come from: the packages'
+    versions, the numerics (services/numerics.py), Python, the commit and the command."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parents[1], check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = "unknown"
+    versions = {}
+    for name in packages:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return {"versions": versions, "numerics": numerics.record(),
+            "python": sys.version.split()[0], "git_commit": commit,
+            "command": " ".join(sys.argv)}
 
 
 # --- Reading: untrusted input -------------------------------------------------------------

@@ -75,6 +75,17 @@ def test_the_peers_summary_is_what_peer_sb3_prints_from_its_runs(capsys):
     assert capsys.readouterr().out == quoted_summary("peer-sb3")
 
 
+def test_a_peer_runs_config_says_what_ran_sb3s_version_and_the_numerics():
+    # SB3's default SAC beside the paper's settings (docs/results/plan.md, addendum (b)):
+    # validated as ours, on our budget, its config.json as provenance-complete as ours.
+    settings = peer_sb3.settings("sac-default", 3, 20_000)
+    assert (settings["peer"], settings["algo"], settings["seed"], settings["total_steps"]) == \
+        ("stable-baselines3", "sac-default", 3, 20_000)
+    assert (settings["eval_every"], settings["eval_episodes"]) == (500, 10)
+    assert "stable-baselines3" in settings["versions"] and settings["git_commit"]
+    assert settings["numerics"]["mode"] == "portable"
+
+
 def test_there_is_one_kept_policy_per_fig5a_run():
     # sac-Laelaps-Ramp10-v0-s0 -> sac-s0.pt; sac-authors-Laelaps-Ramp10-v0-s0 -> sac-authors-s0.pt
     names = {f"{run.name.split('-Laelaps')[0]}-s{run.name.rsplit('-s', 1)[1]}.pt"
