@@ -48,8 +48,23 @@ def group_by_setting(run_dirs):
         raise UsageError("--fig4: the runs differ in nothing but the seed (or their length); use --fig5a")
     groups = defaultdict(list)
     for run_dir, config in sorted(configs.items(), key=lambda kv: [kv[1][k] for k in fields]):
-        groups[", ".join(f"{k}={config[k]}" for k in fields)].append(run_dir)
+        groups[setting_label(config, fields, names[0])].append(run_dir)
     return dict(groups)
+
+
+def setting_label(config, fields, algo):
+    """"k=v, ..." of the fields a sweep changes. Where the runs differ in fields of --preset
+    authors, a run with the whole preset is "authors' code" and the others name only the
+    preset's fields they change from the paper's equations, so that a comparison of the
+    two forms gets a legend of three words, not two lists of every field the preset sets."""
+    authors = algos.ALGOS[algo].authors
+    if not any(k in authors for k in fields):
+        return ", ".join(f"{k}={config[k]}" for k in fields)
+    whole = all(config[k] == v for k, v in authors.items())
+    paper = dataclasses.asdict(algos.ALGOS[algo].config())
+    named = [k for k in fields if k not in authors or (not whole and config[k] != paper[k])]
+    parts = ["authors' code"] * whole + [f"{k}={config[k]}" for k in named]
+    return ", ".join(parts) or "paper's equations"
 
 
 def run_stats(rows, top=3.0):

@@ -126,6 +126,20 @@ def test_fig4_groups_a_sweep_by_the_field_its_runs_differ_in(tmp_path):
     assert groups == {"inv_alpha=15.0": [a15, a15_s1], "inv_alpha=500.0": [a500]}   # numeric order
 
 
+def test_fig4_names_the_authors_form_in_two_words_not_by_every_field_it_sets(tmp_path):
+    # Lab 5's task 5: the paper's equations, one field of the authors' code, and the whole
+    # preset. A legend of the eight fields the preset sets would cover the curves.
+    from algos import ALGOS
+    paper = fake_run(tmp_path / "paper")
+    fixed = fake_run(tmp_path / "fixed", fixed_std=True)
+    authors = fake_run(tmp_path / "authors", **ALGOS["sac"].authors)
+    assert sorted(group_by_setting([paper, fixed, authors])) == \
+        ["authors' code", "fixed_std=True", "paper's equations"]
+    # A sweep within the authors' form names what it sweeps, as any sweep does.
+    swept = fake_run(tmp_path / "a15", **ALGOS["sac"].authors, inv_alpha=15.0)
+    assert sorted(group_by_setting([authors, swept])) == ["inv_alpha=15.0", "inv_alpha=150.0"]
+
+
 def test_fig4_takes_a_longer_run_of_the_same_setting_into_its_group(tmp_path):
     # The plan's Fig. 4b: Adam's runs are the first 4000 steps of the 20K-step Fig. 5a runs.
     sgd = fake_run(tmp_path / "sgd", algo="ddpg", optimizer="sgd", total_steps=4000)
