@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from services import folder_contract
 from tests import forked
 from tests.test_lab_exercises import BREAKS, BUILDS
 
@@ -86,3 +87,21 @@ def test_every_command_of_the_lab_runs(lab, tmp_path):
             result = subprocess.run(words, cwd=tmp_path, env=env, capture_output=True, text=True,
                                     timeout=300)
         assert result.returncode == 0, f"{command}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}"
+
+
+def test_labs_columns_prints_each_runs_columns_at_the_steps_they_share(tmp_path, capsys):
+    # Lab 6's task 3 reads kl and clip_frac of two runs side by side.
+    from labs import columns
+    runs = sorted((ROOT / "docs" / "results" / "rerun" / "fig5a").glob("ppo-*-s[01]"))
+    assert columns.main([*map(str, runs), "--columns", "kl", "clip_frac"]) == 0
+    header, first, *rest = capsys.readouterr().out.splitlines()
+    assert header.split() == ["step", "ppo-Laelaps-Ramp10-v0-s0:", "kl",
+                              "ppo-Laelaps-Ramp10-v0-s0:", "clip_frac",
+                              "ppo-Laelaps-Ramp10-v0-s1:", "kl", "ppo-Laelaps-Ramp10-v0-s1:",
+                              "clip_frac"]
+    kept = [folder_contract.read_progress(run)[0] for run in runs]
+    assert first.split() == ["500"] + [f"{row[c]:.4g}" for row in kept for c in ("kl", "clip_frac")]
+    assert len(rest) == 49                               # 50 validations in 25K steps
+    # A column the run does not have: one line that names it, exit status 2.
+    assert columns.main([str(runs[0]), "--columns", "kl", "entropy"]) == 2
+    assert "has no column entropy" in capsys.readouterr().err
