@@ -3,7 +3,8 @@
 A lab page's "Break it" exercise shows its break as a `diff` block (the lines to change,
 with a few lines around them). Here each break is applied to a copy of the repository,
 and the lab's check (`python -m labs.check N`) must then fail, on an assertion whose
-message teaches, not on an import error: a check that cannot fail is caught here. The
+message names the rule that broke (RULES), not on an import error or with a catch-all of
+the lab's rules: a check that cannot fail is caught here. The
 `diff` blocks of docs/labs/answers/NN.md are the answer key's code for lab N's "Build it"
 exercise: the build check must fail on the skeleton and pass once they are applied.
 """
@@ -60,7 +61,27 @@ def check(tree, *args):
                           text=True, timeout=300)
 
 
-BREAKS = [pytest.param(lab_number(page), *diff, id=f"lab{lab_number(page)}-{k}")
+# What each break's message must name: the rule it broke, in the words of its check.
+RULES = {
+    "lab1-0": "dθ/dt = 0 at both ends of the swing",
+    "lab1-1": "a foot on the ground pushes backwards",
+    "lab2-0": "the law of cosines has two solutions",
+    "lab2-1": "the speed limit caps only torque in the direction of motion",
+    "lab3-0": "the env must remember each step's CoM",
+    "lab4-0": "without noise.reset() when an episode ends",
+    "lab4-1": "Store `terminated`, never `terminated or truncated`",
+    "lab5-0": "subtract Σ log(1 - tanh²(u_i))",
+    "lab5-1": "is data for V and must be computed under torch.no_grad()",
+    "lab5-2": "a validation that samples measures the exploring policy",
+    "lab5-3": "feeds it to Q as it is, unsquashed",
+    "lab6-0": "Â flows back across an episode's end",
+    "lab6-1": "δ does not bootstrap at t = 3, where the time limit cut the episode short",
+    "lab6-2": "a validation that samples measures the exploring Gaussian",
+    "lab7-0": "Student's t for 1 of them is 12.7",
+    "lab7-1": "the runs validate on different episodes",
+}
+BREAKS = [pytest.param(lab_number(page), *diff, RULES.get(f"lab{lab_number(page)}-{k}"),
+                       id=f"lab{lab_number(page)}-{k}")
           for page in LABS for k, diff in enumerate(diffs(page))]
 BUILDS = sorted(lab_number(page) for page in ANSWERS.glob("0*.md") if diffs(page))
 
@@ -69,10 +90,11 @@ def test_every_lab_has_an_exercise_that_changes_code():
     with_break = {lab for lab, *_ in (p.values for p in BREAKS)}
     assert with_break | set(BUILDS) == set(range(1, 9))
     assert len(BREAKS) >= 10 and len(BUILDS) >= 3
+    assert {p.id for p in BREAKS} == set(RULES), "each break needs the rule its message names"
 
 
-@pytest.mark.parametrize("lab, path, old, new", BREAKS)
-def test_each_break_fails_its_labs_check_with_a_lesson(tmp_path, lab, path, old, new):
+@pytest.mark.parametrize("lab, path, old, new, rule", BREAKS)
+def test_each_break_fails_its_labs_check_with_a_lesson(tmp_path, lab, path, old, new, rule):
     tree = copy_of_the_repository(tmp_path)
     apply(tree, path, old, new)
     result = check(tree, str(lab))
@@ -80,6 +102,8 @@ def test_each_break_fails_its_labs_check_with_a_lesson(tmp_path, lab, path, old,
     assert result.returncode == 1 and "FAILED" in out, out[-3000:]
     # Every failure is an assertion with its message, not a crash of the broken code.
     assert not re.search(r"^  [A-Z]\w*(Error|Exception)\b", result.stdout, re.M), out[-3000:]
+    # And the message names the rule this break broke, not a catch-all of the lab's rules.
+    assert rule in " ".join(result.stdout.split()), f"the message does not say: {rule}\n{out[-3000:]}"
 
 
 @pytest.mark.parametrize("lab", BUILDS)
