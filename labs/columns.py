@@ -3,7 +3,8 @@
     python -m labs.columns RUN_DIR ... --columns COLUMN ...
 
 For lab 6's task 3 (`kl` and `clip_frac` of two clip ranges), or any column an
-algorithm's page lists (docs/algorithms/). Each run's values under its folder's name and the column's.
+algorithm's page lists (docs/algorithms/). Each value is headed by its run folder's name
+and its column's.
 """
 import sys
 from pathlib import Path
@@ -29,7 +30,8 @@ def table(run_dirs, columns):
     lines = ["  step  " + "  ".join(heads)]
     for step in steps:
         values = [runs[run_dir][step][c] for run_dir in runs for c in columns]
-        lines.append(f"{int(step):6d}  " + "  ".join(f"{v:{len(h)}.4g}" for v, h in zip(values, heads)))
+        cells = (f"{value:{len(head)}.4g}" for value, head in zip(values, heads))
+        lines.append(f"{int(step):6d}  " + "  ".join(cells))
     return lines
 
 

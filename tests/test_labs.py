@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from labs import columns
 from services import folder_contract
 from tests import forked
 from tests.test_lab_exercises import BREAKS, BUILDS
@@ -89,9 +90,8 @@ def test_every_command_of_the_lab_runs(lab, tmp_path):
         assert result.returncode == 0, f"{command}\n{result.stdout[-2000:]}\n{result.stderr[-2000:]}"
 
 
-def test_labs_columns_prints_each_runs_columns_at_the_steps_they_share(tmp_path, capsys):
+def test_labs_columns_prints_each_runs_columns_at_the_steps_they_share(capsys):
     # Lab 6's task 3 reads kl and clip_frac of two runs side by side.
-    from labs import columns
     runs = sorted((ROOT / "docs" / "results" / "rerun" / "fig5a").glob("ppo-*-s[01]"))
     assert columns.main([*map(str, runs), "--columns", "kl", "clip_frac"]) == 0
     header, first, *rest = capsys.readouterr().out.splitlines()
