@@ -27,6 +27,8 @@ Usage, from the repository root:
     python -m benchmarks.peer_sb3 --redraw --out docs/results/runs/peer-sb3 \
                                   --ours docs/results/runs/fig5a --png peer-sb3.png
 With --redraw nothing is trained: the summary and the figure come from the runs in --out.
+With --ours it also prints each group's mean return and the comparisons of the plan's
+secondary family (docs/results/plan.md, addendum (b); services/peer.py).
 """
 import argparse
 import csv
@@ -41,7 +43,8 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the env ids)
 from services import summary as summaries
-from services import plots, folder_contract
+from services import plots, folder_contract, peer
+from envs.baselines import validation_levels
 from algos.core import validate
 from algos.training_run import VALIDATION_SEED
 from algos.ddpg import DDPGConfig
@@ -172,7 +175,10 @@ def main():
         groups = {f"ours: {algo}": dirs for algo, dirs in ours.items() if algo in args.algo}
         for algo in args.algo:
             groups[f"SB3: {algo}"] = [d for a, _, d, _ in tasks if a == algo]
-        plots.learning_curves(groups, args.png, title="Validation return: ours and SB3")
+        values = peer.mean_returns(groups)
+        print("\n" + peer.groups_table(values) + "\n" + peer.comparison_table(peer.family(values)), end="")
+        plots.learning_curves(groups, args.png, title="Validation return: ours and SB3",
+                              levels=validation_levels(ENV_ID, CONFIGS["sac"].eval_episodes))
         print(f"wrote {args.png}")
 
 

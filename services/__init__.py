@@ -9,7 +9,10 @@ them and the paper's pieces (algos/, envs/, planner/, robot/), which never impor
     policies         a run's or a policy file's policy, loaded and checked; rollouts
     plots            the paper's figures from plain data
     video            frames to GIF or MP4
-    stats            statistics over seeds: intervals, P(X > Y), verdicts
+    summary          a run's columns, and runs grouped by algorithm or setting
+    stats            statistics over seeds: intervals, P(X > Y), exact tests, Holm
+    claims           the paper's claims as the plan's primary family of tests
+    peer             ours against Stable-Baselines3: the plan's secondary family
 
 docs/architecture.md draws the rooms and what each may import.
 """

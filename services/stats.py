@@ -127,10 +127,11 @@ class Test(NamedTuple):
     p: float
 
 
-def split_test(pooled, n, statistic):
-    """Exact two-sided test: statistic(X rows, Y rows) for every split of the pooled runs,
-    p the share at least as far from zero as the observed (the first n are X). statistic
-    takes arrays of shape (splits, n, ...) and (splits, m, ...) and returns one value per split."""
+def split_test(pooled, n, statistic, side=0):
+    """Exact test: statistic(X rows, Y rows) for every split of the pooled runs (the first n
+    are X). side 0, two-sided: p the share of splits at least as far from zero as the
+    observed; side +1 (−1), one-sided: the share at least as high (as low). statistic takes
+    arrays of shape (splits, n, ...) and (splits, m, ...) and returns one value per split."""
     pooled = np.asarray(pooled, float)
     everyone = np.arange(len(pooled))
     observed = float(statistic(pooled[None, :n], pooled[None, n:])[0])
@@ -143,7 +144,10 @@ def split_test(pooled, n, statistic):
     for i in range(0, len(rows), CHUNK):
         values = statistic(pooled[rows[i:i + CHUNK]], pooled[rest[i:i + CHUNK]])
         # Trap: the observed split computed in another order differs in its last bits.
-        extreme += int((np.abs(values) >= abs(observed) - 1e-12).sum())
+        if side == 0:
+            extreme += int((np.abs(values) >= abs(observed) - 1e-12).sum())
+        else:
+            extreme += int((side * values >= side * observed - 1e-12).sum())
     return Test(observed, extreme / len(rows))
 
 
@@ -151,10 +155,23 @@ def mean_difference(x, y):
     return x.mean(axis=1) - y.mean(axis=1)
 
 
-def means_test(x, y):
-    """Exact test of mean(X) = mean(Y) over all C(n + m, n) splits of the runs."""
+def means_test(x, y, side=0):
+    """Exact test of mean(X) = mean(Y) over all C(n + m, n) splits of the runs: two-sided
+    (side 0), or against mean(X) > mean(Y) (side +1) or mean(X) < mean(Y) (side −1)."""
     return split_test(np.concatenate([np.asarray(x, float), np.asarray(y, float)]), len(x),
-                      mean_difference)
+                      mean_difference, side)
+
+
+# --- Equivalence: two one-sided tests (Schuirmann, 1987) ---------------------------------------
+# H0: |μ_X − μ_Y| ≥ δ against H1: |μ_X − μ_Y| < δ, "level within δ". H0 is rejected when
+# both one-sided tests reject: of X + δ against Y (μ_X − μ_Y > −δ) and of X − δ against Y
+# (μ_X − μ_Y < δ). Shifting X by δ puts each boundary of H0 at a difference of 0, where
+# every split is equally likely if the groups differ by a shift; p is the larger of the two.
+def equivalence_test(x, y, delta):
+    """Exact test of "mean(X) and mean(Y) lie within delta"; a small p says they do."""
+    x = np.asarray(x, float)
+    above, below = means_test(x + delta, y, side=+1), means_test(x - delta, y, side=-1)
+    return Test(float(x.mean() - np.mean(y)), max(above.p, below.p))
 
 
 def midranks(values):

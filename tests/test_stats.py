@@ -129,6 +129,48 @@ def test_the_means_test_is_scipys_exact_permutation_test(n, m):
     assert ours.difference == pytest.approx(x.mean() - y.mean())
 
 
+def test_the_one_sided_means_test_counts_one_tail_by_hand():
+    # The splits of {0, 1, 2, 4} above: -2.5, -1.5, 0.5, -0.5, 1.5, 2.5. At most the
+    # observed -2.5: the observed split alone; at least it: all six.
+    assert stats.means_test([0, 1], [2, 4], side=-1) == (-2.5, pytest.approx(1 / 6))
+    assert stats.means_test([0, 1], [2, 4], side=+1) == (-2.5, 1.0)
+
+
+@pytest.mark.parametrize("side, alternative", [(+1, "greater"), (-1, "less")])
+def test_the_one_sided_means_test_is_scipys(side, alternative):
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(0.3, 1, 10), rng.normal(0, 1, 5)
+    theirs = scipy_stats.permutation_test(
+        (x, y), lambda a, b, axis: a.mean(axis=axis) - b.mean(axis=axis),
+        permutation_type="independent", n_resamples=np.inf, alternative=alternative,
+        vectorized=True)
+    assert stats.means_test(x, y, side).p == pytest.approx(theirs.pvalue, abs=1e-12)
+
+
+def test_equivalence_takes_the_larger_of_two_shifted_one_sided_tests_by_hand():
+    # x + 0.1 = (0.1, 1.1) against (0, 1): observed 0.1; of the six splits of
+    # {0.1, 1.1, 0, 1} two are at least 0.1 (the observed, and (1.1, 1) at 1.0): 2/6.
+    # x − 0.1 = (−0.1, 0.9) against (0, 1): observed −0.1, two at most it: 2/6.
+    assert stats.equivalence_test([0, 1], [0, 1], 0.1) == (0.0, pytest.approx(2 / 6))
+    # Far inside a wide margin: each tail is the observed split alone, the smallest p.
+    assert stats.equivalence_test([0, 1], [0, 1], 10) == (0.0, pytest.approx(1 / 6))
+    # A difference larger than the margin is never level.
+    assert stats.equivalence_test([5, 6], [0, 1], 1).p == 1.0
+
+
+def test_equivalence_says_level_at_most_5_times_in_100_when_the_groups_lie_delta_apart():
+    # Its size: at a true difference of exactly δ the null holds, and "level" (p ≤ 0.05)
+    # must be rare; at a true difference of 0 and a margin of a standard deviation it is
+    # common at 10 runs against 5.
+    rng = np.random.default_rng(11)
+    at_margin = [stats.equivalence_test(rng.normal(1.0, 1, 10), rng.normal(0, 1, 5), 1.0).p <= 0.05
+                 for _ in range(400)]
+    assert np.mean(at_margin) <= 0.05 + 0.02
+    level = [stats.equivalence_test(rng.normal(0, 0.3, 10), rng.normal(0, 0.3, 5), 0.5).p <= 0.05
+             for _ in range(200)]
+    assert np.mean(level) > 0.5
+
+
 def test_midranks_share_a_tie_and_rank_never_last():
     assert list(stats.midranks([3, 1, math.inf, 1, math.inf])) == [3, 1.5, 4.5, 1.5, 4.5]
 
