@@ -408,6 +408,16 @@ def test_lab_8s_rows_of_the_short_sac_and_the_neutral_action_are_their_episodes(
     training = [sum(watched(policies[p], "Laelaps-Ramp10-v0", 100 + k)[2]["reached_goal"]
                     for k in range(20)) for p in ("SAC, 3000 steps", "neutral")]
     assert list(map(int, quoted.groups())) == training
+    # Task 5: "as the seventh step begins their yaws read +0.014 and −0.083 rad", seed 102
+    # of the varying ramp, the SACs of 1/α = 150 and 15 (the observation before step 7).
+    (o150, _, _), (o15, _, end15) = (watched(LAB_RUNS / "policies" / f"{name}.pt",
+                                             "Laelaps-VaryingRamp-v0", 102)
+                                     for name in ("lab5-a150", "lab5-a15"))
+    task5 = re.search(r"leaves the corridor after (\S+) m\s+\(`(\w+)`, (\d+) steps, return "
+                      r"(\S+)\); as the seventh step begins their yaws read (\S+) and\s+(\S+) rad", lab)
+    assert list(task5.groups()) == [
+        f"{end15['distance']:.1f}", end15["ended_by"], str(end15["steps"]), f"{end15['return']:.2f}",
+        *(f"{o[6, 2]:+.3f}".replace("-", "−") for o in (o150, o15))]
 
 
 # --- The labs' own tables of the same runs ------------------------------------------------------
