@@ -3,12 +3,16 @@
 An answers page explains the runs a student has just made, so each of its numbers has a
 source: a column of a run's progress.csv at a step, a rollout of a policy, a benchmark, a
 worked example, a formula. Below, each page has a ledger, {the number as the page prints
-it: where it comes from}, and the test reads every decimal of the page (its code blocks
-left out) and asks that each is in the ledger and that its source, rounded as printed,
-gives it. A number that the page changes, or one it adds without a source, fails here,
-named. The tables of the same runs are checked cell by cell: labs 4, 5 and 6's "What you
-should see", lab 8's episodes of the short SAC and the neutral action, and the goals of
-answers 08's new slope (lab 7's table: tests/test_results.py).
+it: where it comes from}, and the test reads every decimal of the page and every whole
+number past 10 (its code blocks left out) and asks that each is in the ledger and that its
+source, rounded as printed, gives it. What a page takes as given rather than measures (a
+seed, a budget, a step named by a command, a year) is listed apart, in GIVEN, with why;
+whole numbers up to 10 (equations, tasks, rows, "2 of 3") are left to the tables' checks.
+A number that the page changes, or one it adds without a source, fails here, named. The
+tables of the same runs are checked cell by cell: labs 4, 5 and 6's "What you should see",
+lab 8's episodes of the short SAC and the neutral action (and its sentences on the --fig6
+episode and on task 5's), and the goals of answers 08's new slope (lab 7's table:
+tests/test_results.py).
 
 The labs' runs are kept, so the sources cost seconds, not trainings:
   - a 3000-step SAC or DDPG and a 5000-step PPO of seed 0 train exactly as the first
@@ -33,8 +37,11 @@ from scipy import stats as scipy_stats
 
 from algos.ddpg import DDPGConfig
 from algos.ppo import PPOConfig
+from algos.sac import SACConfig
+from algos.training_run import VALIDATION_SEED
 from benchmarks.bench_gaits import CANDIDATES, evaluate
-from envs import terrain
+from benchmarks.bench_planner import TICKS_PER_STEP
+from envs import ENV_IDS, terrain
 from envs.baselines import LEFT_Y, RIGHT_Y, YAW_GAIN, neutral, yaw_feedback
 from envs.gait import TROT
 from envs.laelaps_env import MAX_LATERAL, reward_terms
@@ -43,9 +50,12 @@ from planner import toe_position
 from robot.kinematics import leg_ik
 from robot.motor import MAX_SPEED, MAX_TORQUE, SPEED_TAPER, limit_torque
 from robot.sim import DEFAULT_PHYSICS_DT
+from robot.params import LEG_NAMES
 from services import plots, stats
+from services.claims import rollout_goals
 from services.folder_contract import read_progress
 from services.policies import load_policy, rollout, rollout_env
+from tests.test_lab_builds import STEER_SEEDS
 from tests.test_lab_exercises import diffs
 from tests.test_planner import GAIT            # the gait of lab 1's checks
 
@@ -55,12 +65,17 @@ LAB_RUNS = ROOT / "docs" / "labs" / "runs"
 RERUN = ROOT / "docs" / "results" / "rerun"
 # A decimal as a page prints it: "−8.04" (with the minus sign), "0.9" in "0.9-1.0".
 DECIMAL = re.compile(r"(?<![\d.])[−-]?\d+\.\d+")
+# A whole number: "676", "−50", "10,000" (in "10,000-10,009" both), not the 146 of "146K",
+# the 2 of "2θ" or the digits of a decimal.
+WHOLE = re.compile(r"(?<![\w.,−])−?\d+(?:,\d{3})*(?!\w|[.,]\d)")
 
 
 def quoted(page):
-    """The decimals of an answers page in order, each once, its code blocks left out."""
+    """The decimals and the whole numbers past 10 of an answers page in order, each once,
+    its code blocks left out."""
     text = re.sub(r"```.*?```", "", (ANSWERS / f"{page}.md").read_text(), flags=re.S)
-    return list(dict.fromkeys(DECIMAL.findall(text)))
+    wholes = [n for n in WHOLE.findall(text) if abs(int(n.replace(",", "").replace("−", "-"))) > 10]
+    return list(dict.fromkeys(DECIMAL.findall(text) + wholes))
 
 
 def agrees(printed, value):
@@ -68,6 +83,8 @@ def agrees(printed, value):
     as printed."""
     if isinstance(value, tuple):
         return all(agrees(printed, each) for each in value)
+    if "." not in printed:                                  # a whole number, maybe "10,000"
+        return f"{round(value):{',' if ',' in printed else ''}}".replace("-", "−") == printed
     decimals = len(printed.split(".")[1])
     return f"{value:.{decimals}f}".replace("-", "−") == printed.replace("-", "−")
 
@@ -107,7 +124,11 @@ def ledger_01():
     t = np.arange(0, TROT.T_traj, 0.025)            # task 1's command: ten rows of (x, y)
     rows = np.stack(toe_position(t, 0.0, -0.535, TROT), 1)
     lift_off = GAIT.b * math.pi / GAIT.T_swing      # |dy/dt| if θ fell at a constant rate
-    return {"0.1": TROT.T_swing, "−0.535": rows[4, 1], "−0.485": rows[2, 1],
+    env = gym.make("Laelaps-Ramp10-v0")
+    ticks = env.unwrapped.n_ticks                   # of a 1 s step at the 2.5 ms physics step
+    env.close()
+    return {"1000": TICKS_PER_STEP, "400": ticks,
+            "0.1": TROT.T_swing, "−0.535": rows[4, 1], "−0.485": rows[2, 1],
             "1.57": TROT.b * math.pi / TROT.T_swing, "2.5": DEFAULT_PHYSICS_DT * 1000,
             "0.06": GAIT.b, "1.88": lift_off, "−1.88": -lift_off, "0.16": 4 * TROT.a}
 
@@ -124,6 +145,11 @@ def ledger_02():
     return {"−0.31": -theta_hip, "0.22": -theta_knee,        # the authors' x points backwards
             "0.95": 0.95, "0.1": SPEED_TAPER,
             "0.5": limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0] / MAX_TORQUE,
+            "50": MAX_TORQUE, "−50": -MAX_TORQUE,
+            # Driving torque tapered at 95 % of the speed limit; the Break it tapers braking
+            # torque the same way.
+            "25": limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0],
+            "−25": -limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0],
             "0.105": (authors.T_stance, authors.T_swing), "0.03": authors.a, "0.06": authors.b,
             "0.93": share[authors], "0.90": share[TROT],
             "0.2": (widest.T_stance, widest.T_swing), "0.24": drift[widest]}
@@ -140,7 +166,17 @@ def ledger_03():
     start = env.unwrapped.com_start
     env.close()
     assert summary["reached_goal"]
-    return {"0.2": (MAX_LATERAL, -reward_terms((0.0, 0.1, 0.0), (0.0, 0.0, 0.0))[1]),
+    limit = ENV_IDS["Laelaps-Ramp10-v0"][1]
+    # Task 4: the answer key's law is yaw_feedback, on the check's episodes.
+    feedback = sum(watched(yaw_feedback, "Laelaps-Ramp10-v0", seed)[2]["reached_goal"]
+                   for seed in STEER_SEEDS)
+    return {"30": limit, "60": limit * reward((2.0, 0.0)),     # 2 m up, paid at every step
+            "18": feedback, "25": YAW_GAIN,
+            "851": env_md(r"of (\d+) constants\s+searched"),
+            "64": env_md(r"^\| Ramp10 \| best constant \(shared\) \|.*?\| (\d+)/100"),
+            "57": env_md(r"^\| Ramp10 \| neutral \|.*?\| (\d+)/100"),
+            "88": env_md(r"^\| Ramp10 \| hand-made feedback \|.*?\| \*\*(\d+)/100"),
+            "0.2": (MAX_LATERAL, -reward_terms((0.0, 0.1, 0.0), (0.0, 0.0, 0.0))[1]),
             "3.2": SCENARIOS["ramp10"].goal_distance,
             "−0.1": (-0.1, reward((0.1, 0.1)), reward((0.1, -0.1), "authors")),
             "0.1": 0.1, "0.3": reward((0.1, -0.1)),
@@ -173,6 +209,9 @@ def ledger_04():
         "0.3": 2 * theta, "0.0225": theta ** 2 * dt, "0.15": theta,
         "0.38": sigma / math.sqrt(2 * theta - theta ** 2 * dt),
         "1.04": quiet.at("q_mean", 3000), "0.07": paper.at("saturation", 3000),
+        "676": paper.at("episodes", 3000), "402": quiet.at("episodes", 3000),
+        "30": ENV_IDS["Laelaps-Ramp10-v0"][1],
+        "2.0": min(paper.over("eval_length")), "8.6": max(paper.over("eval_length")),
     }
 
 
@@ -206,6 +245,7 @@ def ledger_05():
         "1.47": authors.at("mu_abs", 3000),
         # The squash break's check draws its samples at μ = 2 (tests/test_sac.py).
         "0.96": math.tanh(2),
+        "150": SACConfig().inv_alpha, "1078": authors.at("episodes", 3000),
     }
 
 
@@ -229,7 +269,16 @@ def ledger_06():
     across_ends = advantages(not_terminated, [1] * 5)      # (1 − ended) dropped from Â
     no_bootstrap = advantages(not_ended, not_ended)        # (1 − ended) in δ
     assert right[3] == right[1] == 1.0
+    # Question 2: PPO's gradient steps in 5000 steps, SAC's in 3000, and each one's samples.
+    cfg, sac = PPOConfig(), SACConfig()
+    updates, per_update = 5000 // cfg.rollout_steps, cfg.epochs * cfg.rollout_steps // cfg.minibatch_size
+    sac_steps = 3000 - sac.update_after
+    assert len(ppo.rows) == 10 and ppo.rows[-1]["step"] == 5000
     return {
+        "19": updates, "256": cfg.rollout_steps, "136": 5000 - updates * cfg.rollout_steps,
+        "30": cfg.epochs, "64": cfg.minibatch_size, "120": per_update,
+        "2280": updates * per_update, "2700": sac_steps, "300": sac.update_after,
+        "128": sac.batch_size, "115": sac.batch_size * sac_steps / 3000,
         "0.05": 0.05, "0.2": PPOConfig().clip_eps,         # task 3's clip range ε, the paper's
         "0.005": min(eps005.over("kl")), "0.009": max(eps005.over("kl")),
         "0.03": min(ppo.over("kl")), "0.06": max(ppo.over("kl")),
@@ -281,16 +330,37 @@ def ledger_07():
         # The Break it: a normal quantile for Student's t, over three runs and over two.
         "1.96": z, "2.2": t2 / z, "0.60": half[0] * z / t2, "1.31": half[0],
         "12.7": t1, "6.5": t1 / z,
+        "20": math.comb(6, 3), "70": math.comb(8, 4),           # the splits of 3 + 3, 4 + 4
+        "10,000": VALIDATION_SEED, "10,009": VALIDATION_SEED + 9,
     }
 
 
 # --- Answers 08: generalization to new slopes ----------------------------------------------------
 def kept_episodes(policy, env_id):
-    """[(distance, reached the goal)] of each episode of a study policy's kept rollouts on env_id."""
+    """[(distance, reached the goal, steps)] of each episode of a study policy's kept
+    rollouts on env_id."""
     text = (RERUN / "rollouts" / f"{policy}.txt").read_text()
     block = text.split(f"{env_id}: ")[1].split("mean return")[0]
-    return [(float(d), goal == "yes") for d, goal in
-            re.findall(r"^\s+\d+\s+\d+\s+\S+\s+(\S+)\s+(yes|no)\s", block, re.M)]
+    return [(float(d), goal == "yes", int(steps)) for d, goal, steps in
+            re.findall(r"^\s+\d+\s+\d+\s+\S+\s+(\S+)\s+(yes|no)\s+(\d+)\s", block, re.M)]
+
+
+def kept_goals(policy, env_id):
+    return rollout_goals((RERUN / "rollouts" / f"{policy}.txt").read_text())[env_id][1]
+
+
+@functools.cache
+def at_the_limit(policy, env_id, seed):
+    """The shares of an episode's samples at which the right hind hip and knee motors sit
+    at the torque limit (what `figures.py --fig6` draws), and the episode's summary and
+    samples."""
+    act, _ = load_policy(policy, env_id)
+    env = rollout_env(env_id)
+    summary, samples = rollout(env, act, seed)
+    env.close()
+    rh = 2 * LEG_NAMES.index("RH")
+    shares = (np.abs(samples["motor_torques"][:, rh:rh + 2]) >= MAX_TORQUE - 1e-6).mean(axis=0)
+    return tuple(shares), summary, samples
 
 
 @functools.cache
@@ -311,9 +381,12 @@ def watched(policy, env_id, seed):
 
 
 def ledger_08():
-    failed = [d for d, goal in kept_episodes("ddpg-authors-s0", "Laelaps-VaryingRamp-v0")
-              if not goal]
     varying = "Laelaps-VaryingRamp-v0"
+    episodes = kept_episodes("ddpg-authors-s0", varying)
+    failed = [d for d, goal, _ in episodes if not goal]
+    failed_steps = [n for _, goal, n in episodes if not goal]
+    goal_steps = [n for _, goal, n in episodes if goal]
+    (hip, _), _, _ = at_the_limit(LAB_RUNS / "policies" / "lab5-a150.pt", "Laelaps-LongRamp-v0", 102)
     neutral_failed = []
     for seed in range(100, 110):
         _, _, summary = watched(neutral, varying, seed)
@@ -338,10 +411,41 @@ def ledger_08():
         "0.35": run("lab5-a15").at("mu_abs", 3000),
         "0.3": sorted(split(a15))[1], "0.5": split(a15).max(),     # all steps but one
         "−0.08": o15[2:, 2].max(), "−0.12": o15[2:, 2].min(), "2.0": end15["distance"],
+        # Task 2: the study's policies on the training ramp, and the DDPG's varying ramp.
+        "19": kept_goals("ppo-s2", "Laelaps-Ramp10-v0"),
+        "20": (kept_goals("ddpg-authors-s0", "Laelaps-Ramp10-v0"), max(failed_steps)),
+        "15": (SCENARIOS["varying"].sections[-1][1], min(failed_steps),
+               SCENARIOS["ramp15"].sections[0][1]),
+        "13": min(goal_steps), "17": max(goal_steps),
+        # Task 3: the right hind hip at the 50 Nm limit (and the Build it's 12° ramp).
+        "50": MAX_TORQUE, "12": (100 * hip, 12),
     }
 
 
 # --- The check ----------------------------------------------------------------------------------
+def env_md(pattern):
+    """A count that docs/env.md's baseline tables give (100 seeds each: benchmarks/bench_baselines.py)."""
+    return int(re.search(pattern, (ROOT / "docs" / "env.md").read_text(), re.M)[1])
+
+
+STEPS = "a step of the runs' validations, or the lab's budget, named by its commands"
+# What each page takes as given, not measured: the numbers and why each needs no source.
+GIVEN = {
+    "01": {"56": "the benchmark's ratio, a timing (docs/performance.md)", "98": "the same"},
+    "02": {"95": "the question's speed, 95 % of the limit"},
+    "03": {"101": "the episode seed of the lab's command", "100": "docs/env.md's 100 seeds",
+           "20": "the lab's search over 20 constants; the check's 20 episodes (STEER_SEEDS)"},
+    "04": {"500": STEPS, "1000": STEPS, "2501": STEPS, "3000": STEPS},
+    "05": {"2018": "the year of Haarnoja et al.", "15": "the lab's 1/α = 15", "1000": STEPS,
+           "2000": STEPS, "2500": STEPS, "3000": STEPS},
+    "06": {"3000": STEPS, "5000": STEPS, "7500": "docs/results/earlier.md's reading"},
+    "07": {"64": "x86-64", "95": "the level of a 95 % interval", "100": "the same",
+           "14": "the plan's primary family", "30": "the comparisons of the earlier table",
+           "500": STEPS, "750": STEPS, "2000": STEPS, "2500": STEPS, "3000": STEPS,
+           "11,000": "the Break it's validation seeds", "11,009": "the same",
+           "12,000": "the same", "12,009": "the same"},
+    "08": {"3000": STEPS, "100": "the episode seeds of the lab's commands", "102": "the same"},
+}
 @functools.cache
 def neutral_validation():
     """The neutral action's mean return on the validation episodes (seeds 10,000-10,009)."""
@@ -356,17 +460,18 @@ LEDGERS = {"01": ledger_01, "02": ledger_02, "03": ledger_03, "04": ledger_04,
 @pytest.mark.recorded_bits
 @pytest.mark.parametrize("page", LEDGERS)
 def test_every_decimal_of_the_answers_page_is_what_its_source_gives(page):
-    printed, ledger = quoted(page), LEDGERS[page]()
+    printed, ledger, given = quoted(page), LEDGERS[page](), GIVEN.get(page, {})
     where = f"docs/labs/answers/{page}.md"
-    unsourced = [n for n in printed if n not in ledger]
+    assert not set(ledger) & set(given), f"{where}: a number is both measured and given"
+    unsourced = [n for n in printed if n not in ledger and n not in given]
     assert not unsourced, (
         f"{where} quotes {', '.join(unsourced)}, which no source in tests/test_answers.py "
         "gives: add the run, rollout or formula that gives each to the page's ledger, or "
         "correct the page")
     wrong = [f"{n} where its source gives {np.round(ledger[n], 4)}" for n in printed
-             if not agrees(n, ledger[n])]
+             if n in ledger and not agrees(n, ledger[n])]
     assert not wrong, f"{where} quotes {'; '.join(wrong)}: the page is wrong or its source moved"
-    stale = [n for n in ledger if n not in printed]
+    stale = [n for n in (*ledger, *given) if n not in printed]
     assert not stale, f"the ledger of {where} lists {', '.join(stale)}, which the page no longer quotes"
 
 
@@ -421,6 +526,28 @@ def test_lab_8s_rows_of_the_short_sac_and_the_neutral_action_are_their_episodes(
 
 
 # --- The labs' own tables of the same runs ------------------------------------------------------
+@pytest.mark.recorded_bits
+def test_lab_8s_fig6_sentence_is_the_long_ramp_episode_it_draws():
+    # "`--fig6` prints, for the long ramp's seed 102 (it leaves the corridor at 2.64 m): max
+    # |roll| 0.156 rad, max |yaw| 0.160 rad, max |RH torque| 50.0 Nm. The right hind hip
+    # motor sits at the 50 Nm limit for about 12 % of the episode and the knee motor for
+    # about 9 %": the 3000-step SAC's episode, with the samples --fig6 draws.
+    lab = " ".join((ROOT / "docs" / "labs" / "08-generalization.md").read_text().split())
+    (hip, knee), summary, samples = at_the_limit(LAB_RUNS / "policies" / "lab5-a150.pt",
+                                                 "Laelaps-LongRamp-v0", 102)
+    quoted = re.search(r"leaves the corridor at (\S+) m\): max \|roll\| (\S+) rad, max \|yaw\| "
+                       r"(\S+) rad, max \|RH torque\| (\S+) Nm\. The right hind hip motor sits at "
+                       r"the 50 Nm limit for about (\d+) % of the episode and the knee motor for "
+                       r"about (\d+) %", lab)
+    rh = 2 * LEG_NAMES.index("RH")
+    assert summary["ended_by"] == "lateral"
+    assert list(quoted.groups()) == [
+        f"{summary['distance']:.2f}", f"{np.abs(samples['rpy'][:, 0]).max():.3f}",
+        f"{np.abs(samples['rpy'][:, 2]).max():.3f}",
+        f"{np.abs(samples['motor_torques'][:, rh:rh + 2]).max():.1f}",
+        f"{100 * hip:.0f}", f"{100 * knee:.0f}"]
+
+
 LAB_TABLES = {   # the lab page, and the run under each column heading of its tables
     "04-ddpg-and-ou-noise.md": {"σ = 0.2 (paper)": "lab4-ddpg", "σ = 0.05": "lab4-ddpg-quiet"},
     "05-sac-and-alpha.md": {"1/α = 150 (paper)": "lab5-a150", "1/α = 15": "lab5-a15",
