@@ -71,9 +71,13 @@ WHOLE = re.compile(r"(?<![\w.,−])−?\d+(?:,\d{3})*(?!\w|[.,]\d)")
 
 
 def quoted(page):
-    """The decimals and the whole numbers past 10 of an answers page in order, each once,
-    its code blocks left out."""
-    text = re.sub(r"```.*?```", "", (ANSWERS / f"{page}.md").read_text(), flags=re.S)
+    return numbers((ANSWERS / f"{page}.md").read_text())
+
+
+def numbers(text):
+    """The decimals and the whole numbers past 10 of a page in order, each once, its code
+    blocks left out."""
+    text = re.sub(r"```.*?```", "", text, flags=re.S)
     wholes = [n for n in WHOLE.findall(text) if abs(int(n.replace(",", "").replace("−", "-"))) > 10]
     return list(dict.fromkeys(DECIMAL.findall(text) + wholes))
 
@@ -457,22 +461,26 @@ LEDGERS = {"01": ledger_01, "02": ledger_02, "03": ledger_03, "04": ledger_04,
            "05": ledger_05, "06": ledger_06, "07": ledger_07, "08": ledger_08}
 
 
-@pytest.mark.recorded_bits
-@pytest.mark.parametrize("page", LEDGERS)
-def test_every_decimal_of_the_answers_page_is_what_its_source_gives(page):
-    printed, ledger, given = quoted(page), LEDGERS[page](), GIVEN.get(page, {})
-    where = f"docs/labs/answers/{page}.md"
+def check_ledger(where, printed, ledger, given, test):
+    """Every number printed is in the ledger or given, each in the ledger prints as its
+    source gives it, and neither lists a number the page no longer prints."""
     assert not set(ledger) & set(given), f"{where}: a number is both measured and given"
     unsourced = [n for n in printed if n not in ledger and n not in given]
     assert not unsourced, (
-        f"{where} quotes {', '.join(unsourced)}, which no source in tests/test_answers.py "
-        "gives: add the run, rollout or formula that gives each to the page's ledger, or "
-        "correct the page")
+        f"{where} quotes {', '.join(unsourced)}, which no source in {test} gives: add the "
+        "run, rollout or formula that gives each to the page's ledger, or correct the page")
     wrong = [f"{n} where its source gives {np.round(ledger[n], 4)}" for n in printed
              if n in ledger and not agrees(n, ledger[n])]
     assert not wrong, f"{where} quotes {'; '.join(wrong)}: the page is wrong or its source moved"
     stale = [n for n in (*ledger, *given) if n not in printed]
     assert not stale, f"the ledger of {where} lists {', '.join(stale)}, which the page no longer quotes"
+
+
+@pytest.mark.recorded_bits
+@pytest.mark.parametrize("page", LEDGERS)
+def test_every_decimal_of_the_answers_page_is_what_its_source_gives(page):
+    check_ledger(f"docs/labs/answers/{page}.md", quoted(page), LEDGERS[page](),
+                 GIVEN.get(page, {}), "tests/test_answers.py")
 
 
 @pytest.mark.parametrize("name", STUDY)
