@@ -177,8 +177,12 @@ def main():
             groups[f"SB3: {algo}"] = [d for a, _, d, _ in tasks if a == algo]
         values = peer.mean_returns(groups)
         print("\n" + peer.groups_table(values) + "\n" + peer.comparison_table(peer.family(values)), end="")
-        plots.learning_curves(groups, args.png, title="Validation return: ours and SB3",
-                              levels=validation_levels(ENV_ID, CONFIGS["sac"].eval_episodes))
+        # One panel per algorithm: ours, SB3's of the paper's settings, SB3's default SAC.
+        panels = {name.upper(): {label: runs for label, runs in groups.items()
+                                 if label.split(": ")[1] in (name, f"{name}-default")}
+                  for name in ("sac", "ddpg", "ppo") if any(a.startswith(name) for a in args.algo)}
+        plots.learning_curve_panels(panels, args.png, "Validation return: ours and SB3",
+                                    levels=validation_levels(ENV_ID, CONFIGS["sac"].eval_episodes))
         print(f"wrote {args.png}")
 
 

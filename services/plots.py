@@ -54,6 +54,10 @@ def _finish(fig, ax, xlabel, ylabel, title, path):
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
+    _write(fig, path)
+
+
+def _write(fig, path):
     fig.tight_layout()
     png = io.BytesIO()
     fig.savefig(png, format="png", dpi=100)
@@ -80,6 +84,23 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
     budget: draw the validations up to this step (default: every one).
     """
     fig, ax = plt.subplots(figsize=(7, 4.5))
+    _groups_on(ax, groups, band, budget)
+    for label, (steps, returns) in (references or {}).items():
+        ax.plot(steps, returns, "k:o", markersize=3, label=label)
+    for label, step in (marks or {}).items():
+        ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
+    _levels_on(ax, levels)
+    if all(len(run_dirs) == 1 for run_dirs in groups.values()):     # no mean, no band
+        # One seed's curve, one validation above a line: chance can do that. The title says so.
+        title += (" (one run: learning shows over most validations, across seeds)"
+                  if len(groups) == 1 else " (one run each)")
+    else:
+        title += f" (mean; band: {BANDS[band]})"
+    _finish(fig, ax, "env steps", "validation return", title, path)
+
+
+def _groups_on(ax, groups, band, budget):
+    """Each group's mean curve and its band on ax (see learning_curves)."""
     for label, run_dirs in groups.items():
         curves = validation_curves(run_dirs, budget)
         if band == "t":
@@ -90,19 +111,28 @@ def learning_curves(groups, path, title="Validation return", references=None, ma
             mean, low, high = values.mean(axis=0), values.min(axis=0), values.max(axis=0)
         line, = ax.plot(steps, mean, label=f"{label} ({len(curves)} run{'s' * (len(curves) > 1)})")
         ax.fill_between(steps, low, high, color=line.get_color(), alpha=0.2)
-    for label, (steps, returns) in (references or {}).items():
-        ax.plot(steps, returns, "k:o", markersize=3, label=label)
-    for label, step in (marks or {}).items():
-        ax.axvline(step, color="0.4", linestyle="--", linewidth=1, label=label)
+
+
+def _levels_on(ax, levels):
     for (label, value), style in zip((levels or {}).items(), ("-.", (0, (1, 3)), "--")):
         ax.axhline(value, color="0.3", linestyle=style, linewidth=1, label=label)
-    if all(len(run_dirs) == 1 for run_dirs in groups.values()):     # no mean, no band
-        # One seed's curve, one validation above a line: chance can do that. The title says so.
-        title += (" (one run: learning shows over most validations, across seeds)"
-                  if len(groups) == 1 else " (one run each)")
-    else:
-        title += f" (mean; band: {BANDS[band]})"
-    _finish(fig, ax, "env steps", "validation return", title, path)
+
+
+def learning_curve_panels(panels, path, title, levels=None, band="range", budget=None):
+    """learning_curves side by side, one panel per title -> groups, on one return axis;
+    levels drawn in every panel."""
+    fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.5), sharey=True,
+                             squeeze=False)
+    for ax, (name, groups) in zip(axes[0], panels.items()):
+        _groups_on(ax, groups, band, budget)
+        _levels_on(ax, levels)
+        ax.set_title(name)
+        ax.set_xlabel("env steps")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize="small")
+    axes[0, 0].set_ylabel("validation return")
+    fig.suptitle(f"{title} (mean; band: {BANDS[band]})")
+    _write(fig, path)
 
 
 def com_paths(paths, path, terrain=None, title="CoM path"):

@@ -97,3 +97,24 @@ def test_the_default_band_runs_from_the_lowest_to_the_highest_run(tmp_path, monk
     plots.learning_curves({"sac": runs}, tmp_path / "f.png", band="t")
     assert drawn["band"].min() < 2.0 and drawn["band"].max() > 4.3
     assert "t interval" in drawn["title"]
+
+
+def test_panels_draw_each_groups_curve_in_its_own_panel_with_the_levels_in_every_one(
+        tmp_path, monkeypatch):
+    from services import plots
+    runs = {}
+    for name, values in (("a", [1.0, 2.0]), ("b", [3.0, 3.5]), ("c", [0.5, 0.7])):
+        runs[name] = tmp_path / name
+        runs[name].mkdir()
+        (runs[name] / "progress.csv").write_text(f"step,eval_return\n500,{values[0]}\n1000,{values[1]}\n")
+    drawn = {}
+    monkeypatch.setattr(plots, "_write", lambda fig, path: drawn.update(
+        {ax.get_title(): {line.get_label(): [float(y) for y in line.get_ydata()] for line in ax.get_lines()}
+         for ax in fig.axes}, title=fig._suptitle.get_text()))
+    plots.learning_curve_panels({"SAC": {"ours": [runs["a"]], "peer": [runs["b"]]},
+                                 "PPO": {"ours": [runs["c"]]}}, tmp_path / "f.png", "returns",
+                                levels={"neutral": 2.855})
+    assert drawn["SAC"] == {"ours (1 run)": [1.0, 2.0], "peer (1 run)": [3.0, 3.5],
+                            "neutral": [2.855, 2.855]}
+    assert drawn["PPO"] == {"ours (1 run)": [0.5, 0.7], "neutral": [2.855, 2.855]}
+    assert drawn["title"] == "returns (mean; band: lowest to highest run)"
