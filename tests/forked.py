@@ -32,8 +32,9 @@ ROOT = Path(__file__).resolve().parents[1]
 # How long a test waits on a command (or on a file it must write) before it calls it hung:
 # a guard, never a measure of speed, so generous. Beside two trainings on a 2-core machine,
 # test_cluster.py's Ray runs took 191 s to their first checkpoint (its Ctrl-C test) and
-# 360 s to the end (its kill-and-retry test).
-HUNG_AFTER_S = 600
+# 360-450 s to the end (its kill-and-retry test), and more than 600 s with a test suite
+# running beside them as well.
+HUNG_AFTER_S = 1200
 SCRIPTS = {"train.py": train, "evaluate.py": evaluate, "figures.py": figures}
 # Where the system has no fork server (Windows; tests/system.py), each command runs in an
 # interpreter of its own instead (Interpreted): slower, the same results.
