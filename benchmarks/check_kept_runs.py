@@ -6,7 +6,8 @@ CPU with AVX2 and FMA; one made natively comes back only on a CPU like the one t
 and is reported as such without retraining. By default one run of each experiment folder
 of the rerun (docs/results/rerun/, the verdicts' runs) and of the earlier runs
 (docs/results/runs/), per algorithm the first by name, its first 1000 steps: two
-validation rows.
+validation rows. A peer's runs (peer-sb3/, benchmarks/peer_sb3.py) are Stable-Baselines3's,
+not train.py's: they are not retrained here.
 
 Usage, from the repository root:
     python -m benchmarks.check_kept_runs [--steps 1000] [RUN_DIR ...]
@@ -39,6 +40,8 @@ def default_sample():
     first = {}
     for kept in KEPT:
         for run in sorted(p.parent for p in kept.glob("*/*/config.json")):
+            if run.parent.name.startswith("peer-"):
+                continue
             first.setdefault((run.parent, run.name.split("-")[0]), run)
     return list(first.values())
 

@@ -48,6 +48,26 @@ def test_every_finished_rerun_run_is_portable_complete_and_fig5as_have_their_pol
     assert (RERUN / "rollouts" / f"{name}.txt").read_text().count("mean return") == 3
 
 
+# The plan's addendum (b): Stable-Baselines3 on the same task, from a frozen checkout of
+# c24c893, the first commit whose benchmarks/peer_sb3.py runs all four of its groups.
+PEER_RUNS = sorted(p.parent for p in RERUN.glob("peer-sb3/*/config.json"))
+PEER_ALGOS = {"sac": 20_000, "ddpg": 20_000, "ppo": 25_000, "sac-default": 20_000}
+
+
+@pytest.mark.parametrize("run", PEER_RUNS, ids=lambda p: p.name)
+def test_every_kept_peer_run_is_portable_complete_and_says_what_ran(run):
+    settings = json.loads((run / "config.json").read_text())
+    assert sorted(p.name for p in run.iterdir()) == ["config.json", "progress.csv"]
+    assert run.name == f"sb3-{settings['algo']}-s{settings['seed']}" and settings["seed"] in range(5)
+    assert (settings["peer"], settings["versions"]["stable-baselines3"]) == ("stable-baselines3", "2.9.2")
+    assert settings["numerics"]["mode"] == "portable" and settings["git_commit"].startswith("c24c893")
+    assert settings["total_steps"] == PEER_ALGOS[settings["algo"]]
+    assert (settings["env"], settings["eval_every"], settings["eval_episodes"]) == \
+        ("Laelaps-Ramp10-v0", 500, 10)
+    steps = [int(row["step"]) for row in folder_contract.read_progress(run)]
+    assert steps == list(range(500, settings["total_steps"] + 1, 500))
+
+
 @pytest.mark.recorded_bits
 @pytest.mark.parametrize("policy", sorted((RERUN / "policies").glob("*.pt")), ids=lambda p: p.stem)
 def test_every_rerun_policy_loads_and_gives_its_kept_first_episode(policy):
