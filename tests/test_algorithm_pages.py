@@ -4,6 +4,7 @@ diagnostics run's column over the steps of its table, the rerun's kept runs, a f
 episode of the neutral trot. The diagnostics tables themselves are checked cell by cell by
 tests/test_results.py, so their rows are left out here.
 """
+import functools
 import math
 import re
 from pathlib import Path
@@ -46,6 +47,7 @@ def rerun(algo):
     return [Run(folder) for folder in sorted((RERUN / "fig5a").glob(f"{algo}-*"))]
 
 
+@functools.cache
 def step_rewards(seed=101):
     """The least, mean and largest reward a step of the neutral trot's goal episode of seed
     101 on the training ramp earns."""

@@ -145,15 +145,14 @@ def ledger_02():
     share = {gait: speed / gait.v for gait, (speed, _, _, _) in measured.items()}
     drift = {gait: d for gait, (_, _, d, _) in measured.items()}
     authors, widest = CANDIDATES[-1], max(CANDIDATES, key=lambda g: g.T_stance + g.T_swing)
+    tapered = limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0]   # task 3: at 95 % speed
     assert max(share, key=share.get) == authors and max(drift, key=drift.get) == widest
     return {"−0.31": -theta_hip, "0.22": -theta_knee,        # the authors' x points backwards
             "0.95": 0.95, "0.1": SPEED_TAPER,
-            "0.5": limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0] / MAX_TORQUE,
-            "50": MAX_TORQUE, "−50": -MAX_TORQUE,
+            "0.5": tapered / MAX_TORQUE, "50": MAX_TORQUE, "−50": -MAX_TORQUE,
             # Driving torque tapered at 95 % of the speed limit; the Break it tapers braking
             # torque the same way.
-            "25": limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0],
-            "−25": -limit_torque(np.full(8, MAX_TORQUE), 0.95 * MAX_SPEED)[0],
+            "25": tapered, "−25": -tapered,
             "0.105": (authors.T_stance, authors.T_swing), "0.03": authors.a, "0.06": authors.b,
             "0.93": share[authors], "0.90": share[TROT],
             "0.2": (widest.T_stance, widest.T_swing), "0.24": drift[widest]}
