@@ -28,6 +28,7 @@ import torch  # noqa: E402
 
 import envs  # noqa: E402,F401  (registers the Laelaps env ids)
 from services import folder_contract  # noqa: E402
+from services.cli import UsageError  # noqa: E402
 from algos import ALGOS  # noqa: E402
 from algos.training_run import WALL_CLOCK
 
@@ -35,12 +36,17 @@ RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 KEPT = (RESULTS / "rerun", RESULTS / "runs")
 
 
+def is_peer_run(run_dir):
+    """A peer's run (an experiment folder peer-*/, benchmarks/peer_sb3.py): not train.py's."""
+    return Path(run_dir).resolve().parent.name.startswith("peer-")
+
+
 def default_sample():
     """Of each experiment folder of KEPT, per algorithm the first run folder by name."""
     first = {}
     for kept in KEPT:
         for run in sorted(p.parent for p in kept.glob("*/*/config.json")):
-            if run.parent.name.startswith("peer-"):
+            if is_peer_run(run):
                 continue
             first.setdefault((run.parent, run.name.split("-")[0]), run)
     return list(first.values())
@@ -48,6 +54,8 @@ def default_sample():
 
 def check(run_dir, steps):
     """(verdict, seconds): "same", "differs at step N (column)" or why it was not retrained."""
+    if is_peer_run(run_dir):
+        return "a peer's run (benchmarks/peer_sb3.py), not train.py's: not retrained", 0.0
     settings = folder_contract.read_settings(run_dir)
     made = settings.get("numerics", {}).get("mode", "native")
     if made != "portable":
@@ -78,7 +86,11 @@ def main():
     torch.set_num_threads(1)            # as the runs were made: one thread, portable numerics
     failed = 0
     for run_dir in args.runs or default_sample():
-        verdict, seconds = check(run_dir, args.steps)
+        try:
+            verdict, seconds = check(run_dir, args.steps)
+        except UsageError as err:               # not a run folder, or a broken one
+            print(f"error: {err}", file=sys.stderr)
+            return 2
         failed += verdict.startswith("differs")
         print(f"{run_dir}: {verdict}" + (f" in {seconds:.0f} s" if seconds else ""), flush=True)
     return 1 if failed else 0

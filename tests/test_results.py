@@ -68,6 +68,20 @@ def test_every_kept_peer_run_is_portable_complete_and_says_what_ran(run):
     assert steps == list(range(500, settings["total_steps"] + 1, 500))
 
 
+def test_check_kept_runs_leaves_peer_runs_alone_and_refuses_a_non_run_in_one_line(
+        tmp_path, monkeypatch, capsys):
+    from benchmarks import check_kept_runs
+    assert not any(check_kept_runs.is_peer_run(run) for run in check_kept_runs.default_sample())
+    for run in PEER_RUNS:
+        assert check_kept_runs.check(run, 1000) == (
+            "a peer's run (benchmarks/peer_sb3.py), not train.py's: not retrained", 0.0)
+    monkeypatch.setattr("sys.argv", ["check_kept_runs", str(tmp_path)])
+    assert check_kept_runs.main() == 2
+    assert capsys.readouterr().err.strip().splitlines() == [
+        f"error: cannot read {tmp_path}/config.json: [Errno 2] No such file or directory: "
+        f"'{tmp_path}/config.json'"]
+
+
 @pytest.mark.recorded_bits
 @pytest.mark.parametrize("policy", sorted((RERUN / "policies").glob("*.pt")), ids=lambda p: p.stem)
 def test_every_rerun_policy_loads_and_gives_its_kept_first_episode(policy):
